@@ -1,0 +1,74 @@
+"""The one small interface between the simulation and any suspension controller.
+
+The simulation (plant) knows nothing of a controller's internals: every control
+period it hands a :class:`Measurements` to ``controller.step`` and applies the
+returned rocker torque demands (N m at the low-speed shaft, corner order FL, FR,
+RL, RR) through the actuator chain (torque lag, limits). A controller sees only
+its measurements and writes only its demands.
+
+Sign conventions are those of :mod:`pals_mj.linear_equivalent` (ISO 8855):
+positive rocker torque extends the suspension, ``T_RC = beta * F_RC``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+__all__ = ["Measurements", "Controller"]
+
+
+@dataclass(frozen=True, slots=True)
+class Measurements:
+    """What the sensors give a controller at one control instant (SI units)."""
+
+    t: float
+    """Simulation time (s)."""
+    heave_acc: float
+    """Vertical acceleration of the sprung-mass centre, z_s'' (m/s^2, gravity removed)."""
+    pitch_acc: float
+    """Pitch angular acceleration theta'' (rad/s^2), positive nose down."""
+    roll_acc: float
+    """Roll angular acceleration phi'' (rad/s^2), positive left side up."""
+    pitch: float
+    """Pitch angle theta (rad) relative to the design attitude."""
+    roll: float
+    """Roll angle phi (rad)."""
+    pitch_rate: float
+    roll_rate: float
+    heave_vel: float
+    """Vertical velocity of the sprung-mass centre (m/s)."""
+    susp_defl: np.ndarray
+    """Suspension deflection dl_s per corner (m), positive in compression, 0 at design."""
+    tire_defl: np.ndarray
+    """Tire deflection dl_t per corner (m), positive in compression, 0 at the design
+    static load (M_nom)."""
+    rocker_angle: np.ndarray
+    """Rocker angle per corner (rad) from design, positive in the extending direction."""
+    rocker_torque: np.ndarray
+    """Delivered rocker torque per corner (N m), after the actuator chain."""
+    beta: np.ndarray
+    """Current conversion T_RC / F_RC per corner (m/rad) from the beta map."""
+    speed: float
+    """Forward speed (m/s)."""
+    lateral_acc: float
+    """Lateral acceleration of the sprung mass (m/s^2), positive to the left."""
+    longitudinal_acc: float
+    """Longitudinal acceleration of the sprung mass (m/s^2), positive forward."""
+
+
+@runtime_checkable
+class Controller(Protocol):
+    """A suspension controller plug-in.
+
+    ``reset`` is called once before a run with the control period; ``step`` every
+    control period. ``step`` returns the four rocker torque demands (N m).
+    """
+
+    name: str
+
+    def reset(self, control_period_s: float) -> None: ...
+
+    def step(self, meas: Measurements) -> np.ndarray: ...
