@@ -57,7 +57,8 @@ class LinearEquivalentParams:
     k_t_N_per_m: float
     c_t_Ns_per_m: float
     inerter_kg: tuple[float, float]
-    """Rotor inerter J*G^2/beta^2 between body corner and wheel (kg)."""
+    """Rocker inerter (J*G^2 + rocker link inertia)/beta^2 between body corner
+    and wheel (kg)."""
     beta_m_per_rad: tuple[float, float]
     """T_RC / F_RC at the design pose (m/rad, = N m per N)."""
     mass_uncertainty: float = 0.11
@@ -94,6 +95,6 @@ def linear_equivalent(vp: VehicleParams | None = None) -> LinearEquivalentParams
         ),
         k_t_N_per_m=vp.tire.stiffness_N_per_m,
         c_t_Ns_per_m=vp.tire.damping_Ns_per_m,
-        inerter_kg=tuple(vp.actuator.reflected_inertia_kgm2 / b**2 for b in beta),
+        inerter_kg=tuple(k.rocker_inertia_kgm2() / b**2 for k, b in zip(kin, beta, strict=True)),
         beta_m_per_rad=tuple(beta),
     )

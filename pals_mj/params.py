@@ -260,14 +260,14 @@ def _tuned_points(
 def front_hardpoints(z_wheel: float = 0.365) -> Hardpoints:
     """Front-left hardpoints (track 1.677 m)."""
     return _tuned_points(
-        y_wheel=1.677 / 2, z_wheel=z_wheel, spring_arm_y=0.6108, pushrod_arm_y=0.5100
+        y_wheel=1.677 / 2, z_wheel=z_wheel, spring_arm_y=0.5859, pushrod_arm_y=0.4946
     )
 
 
 def rear_hardpoints(z_wheel: float = 0.365) -> Hardpoints:
     """Rear-left hardpoints (track 1.696 m)."""
     return _tuned_points(
-        y_wheel=1.696 / 2, z_wheel=z_wheel, spring_arm_y=0.5728, pushrod_arm_y=0.5190
+        y_wheel=1.696 / 2, z_wheel=z_wheel, spring_arm_y=0.5627, pushrod_arm_y=0.5041
     )
 
 
@@ -331,6 +331,12 @@ class AxleParams:
         return self.damper.c_nominal_Ns_per_m * self.installation_ratio**2
 
 
+def _design_wheel_z(track_share_kg: float, unsprung_kg: float = 62.5) -> float:
+    """Wheel-centre height (m) at design: loaded radius r0 - F_static / k_t at M_nom."""
+    t = TireParams()
+    return t.unloaded_radius_m - (track_share_kg + unsprung_kg) * G / t.stiffness_N_per_m
+
+
 def _default_front() -> AxleParams:
     ir = 0.58
     return AxleParams(
@@ -341,7 +347,7 @@ def _default_front() -> AxleParams:
         installation_ratio=ir,
         # c_eq,f = 2355 N s/m at the wheel (Table I) -> strut slope 2355 / IR^2.
         damper=DamperCurve.from_nominal(2355.0 / ir**2),
-        hardpoints=front_hardpoints(),
+        hardpoints=front_hardpoints(_design_wheel_z(2700.0 / 4)),
         steerable=True,
     )
 
@@ -355,7 +361,7 @@ def _default_rear() -> AxleParams:
         spring_rate_N_per_m=200e3,
         installation_ratio=ir,
         damper=DamperCurve.from_nominal(2002.0 / ir**2),
-        hardpoints=rear_hardpoints(),
+        hardpoints=rear_hardpoints(_design_wheel_z(2700.0 / 4)),
         steerable=False,
     )
 

@@ -1,0 +1,53 @@
+"""Solve the two tuned hardpoints of each axle from the design targets.
+
+The spring's lower mount and the pushrod's mount slide along the lower arm; this
+tool finds the positions that give the axle's installation ratio (Table I) and
+the target beta at design, and prints them for ``pals_mj/params.py``.
+
+    python tools/design_hardpoints.py [--beta 0.15]
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+
+from scipy.optimize import brentq
+
+from pals_mj.kinematics import CornerKinematics
+from pals_mj.params import VehicleParams, _tuned_points
+
+
+def solve(axle, vp, beta_target: float) -> tuple[float, float]:
+    hp = axle.hardpoints
+    y_w, z_w = hp.wheel_center[1], hp.wheel_center[2]
+    push_y0 = hp.rocker_pivot[1]
+    spring_y0 = hp.spring_arm[1]
+
+    def kin(spring_y: float, push_y: float) -> CornerKinematics:
+        pts = _tuned_points(y_wheel=y_w, z_wheel=z_w, spring_arm_y=spring_y, pushrod_arm_y=push_y)
+        return CornerKinematics(dataclasses.replace(axle, hardpoints=pts), vp)
+
+    spring_y = brentq(
+        lambda y: kin(y, push_y0).installation_ratio(0.0) - axle.installation_ratio,
+        spring_y0 - 0.2, spring_y0 + 0.15, xtol=1e-6,
+    )
+    push_y = brentq(
+        lambda y: kin(spring_y, y).beta(0.0) - beta_target, push_y0 - 0.2, push_y0 + 0.15,
+        xtol=1e-6,
+    )
+    return spring_y, push_y
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--beta", type=float, default=0.15, help="beta at design (m/rad)")
+    args = ap.parse_args()
+    vp = VehicleParams()
+    for axle in (vp.front, vp.rear):
+        s, p = solve(axle, vp, args.beta)
+        print(f"{axle.name}: spring_arm_y={s:.4f}  pushrod_arm_y={p:.4f}")
+
+
+if __name__ == "__main__":
+    main()
