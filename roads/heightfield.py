@@ -157,8 +157,9 @@ class Heightfield:
     def height(self, x_m: ArrayLike, y_m: ArrayLike) -> float | NDArray[np.float64]:
         """MuJoCo's heightfield surface height (m) at world (x, y).
 
-        Two Python floats take the scalar path (pure :mod:`math`, ~1 us);
-        arrays take the vectorised numpy path (broadcast together).
+        Scalars (Python or numpy) take the scalar path (pure Python, ~1 us for
+        two Python floats) and return a float; arrays take the vectorised numpy
+        path (broadcast together) and return an array.
 
         Raises
         ------
@@ -167,6 +168,8 @@ class Heightfield:
         """
         if type(x_m) is float and type(y_m) is float:
             return self._height_and_slope_scalar(x_m, y_m)[0]
+        if np.ndim(x_m) == 0 and np.ndim(y_m) == 0:
+            return self._height_and_slope_scalar(float(x_m), float(y_m))[0]
         return self._height_and_slope_array(x_m, y_m)[0]
 
     def height_and_slope(
@@ -186,6 +189,8 @@ class Heightfield:
         """
         if type(x_m) is float and type(y_m) is float:
             return self._height_and_slope_scalar(x_m, y_m)
+        if np.ndim(x_m) == 0 and np.ndim(y_m) == 0:
+            return self._height_and_slope_scalar(float(x_m), float(y_m))
         return self._height_and_slope_array(x_m, y_m)
 
     def _outside(self, x: float | NDArray, y: float | NDArray) -> OutsideHeightfieldError:
