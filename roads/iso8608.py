@@ -167,7 +167,7 @@ class Iso8608Road:
     road_class: str | None = "C"
     """ISO 8608 class ``"A"``..``"H"``; ``None`` when ``gd_n0_m3`` is given."""
     gd_n0_m3: float | None = None
-    """User ``G_d(n0)`` (m^3), in (0, 1]; overrides nothing: give it with ``road_class=None``."""
+    """User ``G_d(n0)`` (m^3), in (0, 1]; give it together with ``road_class=None``."""
     waviness: float = 2.0
     """Exponent ``w`` of the PSD, in [0.5, 4] (ISO: 2)."""
     length_m: float = 1000.0
