@@ -208,8 +208,18 @@ def _matrices(
         pp[4:, 4:] = -warp_leak * np.outer(w, w)
     pw = np.vstack([np.zeros((4, 6)), np.hstack([np.eye(4), np.zeros((4, 2))])])
     return dict(
-        mass=mass, fv=fv, fp=fp, fw=fw, ff=ff, pv=pv, pp=pp, pw=pw, p_mat=p_mat,
-        e_mat=e_mat, m_body=m_body, c_nom=np.array(lep.c_eq_Ns_per_m)[ax],
+        mass=mass,
+        fv=fv,
+        fp=fp,
+        fw=fw,
+        ff=ff,
+        pv=pv,
+        pp=pp,
+        pw=pw,
+        p_mat=p_mat,
+        e_mat=e_mat,
+        m_body=m_body,
+        c_nom=np.array(lep.c_eq_Ns_per_m)[ax],
     )
 
 
@@ -289,8 +299,14 @@ def full_car(
     mt = _matrices(lep, mass_scale, damping_scale, warp_leak)
     a, b, c, d = _assemble(mt)
     return ct.ss(
-        a, b, c, d, states=list(STATE_NAMES), inputs=list(INPUT_NAMES),
-        outputs=list(OUTPUT_NAMES), name="full_car",
+        a,
+        b,
+        c,
+        d,
+        states=list(STATE_NAMES),
+        inputs=list(INPUT_NAMES),
+        outputs=list(OUTPUT_NAMES),
+        name="full_car",
     )
 
 
@@ -363,7 +379,11 @@ def full_car_lft(
     cc = np.vstack([cz_m, cz_c, c])
     dd = np.vstack([dz_m, dz_c, d])
     g = ct.ss(
-        a, b, cc, dd, states=list(STATE_NAMES),
+        a,
+        b,
+        cc,
+        dd,
+        states=list(STATE_NAMES),
         inputs=[f"w_{n}" for n in DELTA_NAMES] + list(INPUT_NAMES),
         outputs=[f"z_{n}" for n in DELTA_NAMES] + list(OUTPUT_NAMES),
         name="full_car_lft",
@@ -376,9 +396,7 @@ def full_car_lft(
     return g, blocks
 
 
-def close_delta(
-    g: ct.StateSpace, deltas: np.ndarray, ndelta: int | None = None
-) -> ct.StateSpace:
+def close_delta(g: ct.StateSpace, deltas: np.ndarray, ndelta: int | None = None) -> ct.StateSpace:
     """Close the upper LFT ``F_u(G, Delta)`` with a constant ``Delta``.
 
     Parameters
@@ -412,7 +430,12 @@ def close_delta(
     wx = np.linalg.solve(lhs, dmat @ c1)
     wu = np.linalg.solve(lhs, dmat @ d12)
     return ct.ss(
-        a + b1 @ wx, b2 + b1 @ wu, c2 + d21 @ wx, d22 + d21 @ wu,
-        states=list(g.state_labels), inputs=list(g.input_labels[k:]),
-        outputs=list(g.output_labels[k:]), name=f"{g.name}_closed",
+        a + b1 @ wx,
+        b2 + b1 @ wu,
+        c2 + d21 @ wx,
+        d22 + d21 @ wu,
+        states=list(g.state_labels),
+        inputs=list(g.input_labels[k:]),
+        outputs=list(g.output_labels[k:]),
+        name=f"{g.name}_closed",
     )

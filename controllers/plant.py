@@ -190,8 +190,9 @@ def generalized_plant(
         car,
         _siso_diag(m_block(wts.m_eps), 4, [f"u_{c}" for c in cn], [f"F_RC_{c}" for c in cn], "M"),
         _siso_diag(w_act(), 4, [f"u_{c}" for c in cn], [f"z_act_{c}" for c in cn], "W_act"),
-        _siso_diag(w_trk(wts.trk_pole_hz), 4, [f"e_{c}" for c in cn],
-                   [f"z_trk_{c}" for c in cn], "W_trk"),
+        _siso_diag(
+            w_trk(wts.trk_pole_hz), 4, [f"e_{c}" for c in cn], [f"z_trk_{c}" for c in cn], "W_trk"
+        ),
         _siso_diag(w_td(), 4, [f"dl_t_{c}" for c in cn], [f"z_td_{c}" for c in cn], "W_td"),
         ct.ss(w_cmv(), inputs=["zdd_s"], outputs=["z_cmv"], name="W_cmv"),
         ct.ss(w_cmp(), inputs=["thdd"], outputs=["z_cmp"], name="W_cmp"),
@@ -199,11 +200,18 @@ def generalized_plant(
     ]
     # Static maps: input scalings, tracking error, measurement sums.
     n_static_in = 4 + 4 + 2 + 11
-    ins = list(DIST_NAMES) + [f"F_RC_{c}" for c in cn] + [f"dl_s_{c}" for c in cn] + [
-        "zdd_s", "thdd", "phdd"]
+    ins = (
+        list(DIST_NAMES)
+        + [f"F_RC_{c}" for c in cn]
+        + [f"dl_s_{c}" for c in cn]
+        + ["zdd_s", "thdd", "phdd"]
+    )
     outs = (
-        [f"F_L_{c}" for c in cn] + [f"zrd_{c}" for c in cn] + ["T_p", "T_r"]
-        + [f"e_{c}" for c in cn] + list(MEAS_NAMES)
+        [f"F_L_{c}" for c in cn]
+        + [f"zrd_{c}" for c in cn]
+        + ["T_p", "T_r"]
+        + [f"e_{c}" for c in cn]
+        + list(MEAS_NAMES)
     )
     dmat = np.zeros((len(outs), len(ins)))
     ii = {n: k for k, n in enumerate(ins)}
@@ -224,20 +232,47 @@ def generalized_plant(
         dmat[oo[f"y_{a}"], ii[a]] = 1.0
         dmat[oo[f"y_{a}"], ii[f"n_{a}"]] = wts.noise_acc
     assert n_static_in == len(DIST_NAMES)
-    sub.append(ct.ss(np.zeros((0, 0)), np.zeros((0, len(ins))), np.zeros((len(outs), 0)), dmat,
-                     inputs=ins, outputs=outs, name="static"))
+    sub.append(
+        ct.ss(
+            np.zeros((0, 0)),
+            np.zeros((0, len(ins))),
+            np.zeros((len(outs), 0)),
+            dmat,
+            inputs=ins,
+            outputs=outs,
+            name="static",
+        )
+    )
     # Rename the car's road/torque inputs to the scaled signals (already equal names).
     inplist = dnames + list(DIST_NAMES) + list(CON_NAMES)
     outlist = znames + list(COST_NAMES) + list(MEAS_NAMES)
     p = ct.interconnect(
-        sub, inplist=inplist, outlist=outlist, inputs=inplist, outputs=outlist,
-        name="P_unc" if uncertain else "P", check_unused=False,
+        sub,
+        inplist=inplist,
+        outlist=outlist,
+        inputs=inplist,
+        outputs=outlist,
+        name="P_unc" if uncertain else "P",
+        check_unused=False,
     )
-    p = ct.ss(p.A, p.B, p.C, p.D, inputs=inplist, outputs=outlist,
-              states=list(p.state_labels), name=p.name)
+    p = ct.ss(
+        p.A,
+        p.B,
+        p.C,
+        p.D,
+        inputs=inplist,
+        outputs=outlist,
+        states=list(p.state_labels),
+        name=p.name,
+    )
     st = PlantStructure(
-        blocks=tuple(blocks), n_delta=len(dnames), nw=len(DIST_NAMES), nz=len(COST_NAMES),
-        nmeas=len(MEAS_NAMES), ncon=len(CON_NAMES), weights=wts,
+        blocks=tuple(blocks),
+        n_delta=len(dnames),
+        nw=len(DIST_NAMES),
+        nz=len(COST_NAMES),
+        nmeas=len(MEAS_NAMES),
+        ncon=len(CON_NAMES),
+        weights=wts,
     )
     return p, st
 
@@ -260,5 +295,12 @@ def implemented_controller(k: ct.StateSpace, weights: Weights | None = None) -> 
         )
     m4 = ct.append(*([m_block(wts.m_eps)] * 4))
     mk = ct.series(ct.ss(k.A, k.B, k.C, k.D), m4)
-    return ct.ss(mk.A, mk.B, mk.C, mk.D, inputs=list(MEAS_NAMES),
-                 outputs=[f"F_RC_dem_{c}" for c in CORNERS], name="MK")
+    return ct.ss(
+        mk.A,
+        mk.B,
+        mk.C,
+        mk.D,
+        inputs=list(MEAS_NAMES),
+        outputs=[f"F_RC_dem_{c}" for c in CORNERS],
+        name="MK",
+    )

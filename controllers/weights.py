@@ -135,21 +135,38 @@ class Weights:
     """Pole of W_trk (Hz); the paper's value."""
     m_eps: float = 2.0 * math.pi * 1e-3
     """Shift of M's integrator (rad/s); 2 pi 0.001 = 0.00628 rad/s, at W_trk's pole."""
-    warp_leak: float = 2.0 * math.pi * 1e-3
-    """Leak of the road-warp eigenvalue (rad/s), see linear_model."""
-    noise_force_N: float = 10.0
-    """Measurement noise on the force-tracking error channels (N)."""
+    warp_leak: float = 2.0 * math.pi * 1e-2
+    """Leak of the road-warp eigenvalue (rad/s), see linear_model: 2 pi 0.01 rad/s
+    (0.01 Hz). The uncontrollable warp sets a floor gamma ~ 0.37 / warp_leak at
+    DC (docs/control.md); at 0.01 Hz the floor (5.9) is far below the optimum."""
+    noise_force_N: float = 0.0
+    """Measurement noise on the force-tracking error channels (N); 0 by default:
+    those rows of D21 already have full rank through W_ref, and a force noise
+    ``N_F`` sets a floor ``gamma >= W_trk(0) N_F = 10 N_F`` at DC (the integral
+    action follows the noise)."""
     noise_defl_m: float = 1e-4
     """Measurement noise on the suspension deflections (m)."""
     noise_acc: float = 0.01
     """Measurement noise on z_s'' (m/s^2), theta'' and phi'' (rad/s^2)."""
 
     def __post_init__(self) -> None:
-        for name in ("w_ref", "w_rd", "w_tqp", "w_tqr", "trk_pole_hz", "m_eps", "warp_leak",
-                     "noise_force_N", "noise_defl_m", "noise_acc"):
+        for name in (
+            "w_ref",
+            "w_rd",
+            "w_tqp",
+            "w_tqr",
+            "trk_pole_hz",
+            "m_eps",
+            "warp_leak",
+            "noise_defl_m",
+            "noise_acc",
+        ):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise ValueError(f"{name} = {v!r} must be a finite number > 0")
+        v = self.noise_force_N
+        if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+            raise ValueError(f"noise_force_N = {v!r} must be a finite number >= 0")
 
     def as_dict(self) -> dict[str, float]:
         """The fields as a plain dict (for reports and controller files)."""
