@@ -24,14 +24,14 @@
   <worldbody>
     <body name="chassis" pos="0 0 0.71" childclass="suv">
       <freejoint name="chassis_free"/>
-      <inertial pos="-0.001126 0 0.000297" mass="2696" diaginertia="1100 4500 5000"/>
+      <inertial pos="-0.001126 0 0.000281" mass="2696" diaginertia="1100 4500 5000"/>
       <geom name="body_shell" type="box" size="2.3 0.92 0.175" pos="0 0 0.24" material="body_paint"/>
       <geom name="cabin" type="box" size="1.2 0.82 0.22" pos="-0.25 0 0.64" material="body_paint" rgba="0.2 0.4 0.7 0.6"/>
       <site name="imu" pos="0 0 0"/>
       <camera name="track" pos="-8 -6 2.5" xyaxes="0.6 -0.8 0 0.25 0.2 0.95" mode="trackcom"/>
-      <body name="steering_rack" pos="1.398 0 -0.35">
+      <body name="steering_rack" pos="1.398 0 -0.3284">
         <inertial pos="0 0 0" mass="2" diaginertia="0.02 0.001 0.02"/>
-        <joint name="steering_rack" type="slide" axis="0 1 0" range="-0.08 0.08" armature="1"/>
+        <joint name="steering_rack" type="slide" axis="0 1 0" range="-0.08 0.08" armature="20"/>
         <geom name="steering_rack" type="capsule" size="0.015" fromto="0 -0.3785 0 0 0.3785 0" class="arm"/>
         <site name="FL_tierod_in" pos="0 0.3785 0"/>
         <site name="FR_tierod_in" pos="0 -0.3785 0"/>
@@ -143,7 +143,7 @@
         <site name="RL_rocker_tip" pos="0 0.085 0"/>
       </body>
       <site name="RL_spring_top" pos="-1.638 0.5327 0.07"/>
-      <site name="RL_tierod_in" pos="-1.678 0.388 -0.35"/>
+      <site name="RL_tierod_in" pos="-1.678 0.388 -0.3284"/>
       <site name="RL_corner" pos="-1.538 0.848 0"/>
       <body name="RR_lca" pos="-1.538 -0.358 -0.5">
         <inertial pos="0 -0.205 -0.01" mass="6" diaginertia="0.08425 0.004313 0.08425"/>
@@ -180,7 +180,7 @@
         <site name="RR_rocker_tip" pos="0 -0.085 0"/>
       </body>
       <site name="RR_spring_top" pos="-1.638 -0.5327 0.07"/>
-      <site name="RR_tierod_in" pos="-1.678 -0.388 -0.35"/>
+      <site name="RR_tierod_in" pos="-1.678 -0.388 -0.3284"/>
       <site name="RR_corner" pos="-1.538 -0.848 0"/>
     </body>
   </worldbody>
@@ -249,7 +249,7 @@
     <motor name="FR_drive" joint="FR_wheel" class="force_element"/>
     <motor name="RL_drive" joint="RL_wheel" class="force_element"/>
     <motor name="RR_drive" joint="RR_wheel" class="force_element"/>
-    <position name="steering" joint="steering_rack" kp="200000" kv="4000" ctrlrange="-0.08 0.08" class="suv"/>
+    <position name="steering" joint="steering_rack" kp="5000000" kv="40000" ctrlrange="-0.08 0.08" class="suv"/>
   </actuator>
   <sensor>
     <accelerometer name="imu_acc" site="imu"/>

@@ -134,6 +134,16 @@ class CornerKinematics:
             "spring_length": float(np.linalg.norm(S_arm - self.S_top)),
         }
 
+    def upright_point_rate(self, p_yz, s: float = 0.0) -> np.ndarray:
+        """d(y, z)/ds of a point fixed to the upright (given at design), per m of travel."""
+        h = 1e-5
+        p0 = np.asarray(p_yz, float)
+        out = []
+        for q in (self.q_of_travel(s - h), self.q_of_travel(s + h)):
+            pz = self.pose(q)
+            out.append(pz["lbj"] + _rot(p0, self.lbj0, pz["psi"]) - self.lbj0)
+        return (out[1] - out[0]) / (2 * h)
+
     def travel(self, q: float) -> float:
         """Wheel-centre vertical travel s (m, + up) at lower-arm angle q."""
         lbj = _rot(self.lbj0, self.P_L, q)

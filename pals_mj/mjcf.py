@@ -144,7 +144,7 @@ def build_mjcf(vp: VehicleParams | None = None) -> str:
         f'        <inertial pos="0 0 0" mass="{_f(rack_mass)}" diaginertia="0.02 0.001 0.02"/>'
     )
     a('        <joint name="steering_rack" type="slide" axis="0 1 0" range="-0.08 0.08" '
-      'armature="1"/>')
+      'armature="20"/>')
     a(
         f'        <geom name="steering_rack" type="capsule" size="0.015" '
         f'fromto="{_v(0, -hp_f.tierod_inner[1], 0, 0, hp_f.tierod_inner[1], 0)}" class="arm"/>'
@@ -271,7 +271,7 @@ def build_mjcf(vp: VehicleParams | None = None) -> str:
         a(f'    <motor name="{name}_damper" tendon="{name}_spring" class="force_element"/>')
     for name in CORNERS:
         a(f'    <motor name="{name}_drive" joint="{name}_wheel" class="force_element"/>')
-    a('    <position name="steering" joint="steering_rack" kp="200000" kv="4000" '
+    a('    <position name="steering" joint="steering_rack" kp="5000000" kv="40000" '
       'ctrlrange="-0.08 0.08" class="suv"/>')
     a("  </actuator>")
 

@@ -32,10 +32,14 @@ __all__ = [
     "front_hardpoints",
     "rear_hardpoints",
     "PAYLOAD_SWEEP_KG",
+    "ISO_ROAD_CLASSES",
 ]
 
 CORNERS: tuple[str, str, str, str] = ("FL", "FR", "RL", "RR")
 G = 9.81  # m/s^2, gravitational acceleration used throughout
+
+#: ISO 8608 road classes.
+ISO_ROAD_CLASSES: tuple[str, ...] = tuple("ABCDEFGH")
 
 #: The paper's payload sweep (sprung mass, kg): M_min, mid, M_nom, mid, M_max.
 PAYLOAD_SWEEP_KG: tuple[float, ...] = (2403.0, 2553.0, 2700.0, 2850.0, 2997.0)
@@ -230,12 +234,14 @@ def _tuned_points(
     z_wheel: float,
     spring_arm_y: float,
     pushrod_arm_y: float,
+    tierod_inner_z: float = 0.36,
 ) -> Hardpoints:
     """The hardpoint template shared by both axles (see docs/parameters.md).
 
     Arms: lower 0.41 m, upper 0.28 m (short-long arm, camber gain in bump).
     The spring and pushrod positions along the lower arm are the tuned values
-    that give each axle's installation ratio and beta (tools/design_hardpoints.py).
+    that give each axle's installation ratio and beta, and the tie-rod inner
+    point the one that removes bump steer (tools/design_hardpoints.py).
     """
     z_lbj = 0.19
     z_lca = 0.21
@@ -247,7 +253,7 @@ def _tuned_points(
         lca_outer=(0.0, y_wheel - 0.08, z_lbj),
         uca_pivot=(0.0, y_wheel - 0.40, 0.55),
         uca_outer=(0.0, y_wheel - 0.12, 0.53),
-        tierod_inner=(-0.14, y_wheel - 0.46, 0.36),
+        tierod_inner=(-0.14, y_wheel - 0.46, tierod_inner_z),
         tierod_outer=(-0.14, y_wheel - 0.10, 0.36),
         spring_chassis=(-0.10, spring_arm_y - 0.03, 0.78),
         spring_arm=(-0.10, spring_arm_y, lca_z_at(spring_arm_y)),
@@ -260,14 +266,16 @@ def _tuned_points(
 def front_hardpoints(z_wheel: float = 0.365) -> Hardpoints:
     """Front-left hardpoints (track 1.677 m)."""
     return _tuned_points(
-        y_wheel=1.677 / 2, z_wheel=z_wheel, spring_arm_y=0.5859, pushrod_arm_y=0.4946
+        y_wheel=1.677 / 2, z_wheel=z_wheel, spring_arm_y=0.5859, pushrod_arm_y=0.4946,
+        tierod_inner_z=0.3816,
     )
 
 
 def rear_hardpoints(z_wheel: float = 0.365) -> Hardpoints:
     """Rear-left hardpoints (track 1.696 m)."""
     return _tuned_points(
-        y_wheel=1.696 / 2, z_wheel=z_wheel, spring_arm_y=0.5627, pushrod_arm_y=0.5041
+        y_wheel=1.696 / 2, z_wheel=z_wheel, spring_arm_y=0.5627, pushrod_arm_y=0.5041,
+        tierod_inner_z=0.3816,
     )
 
 

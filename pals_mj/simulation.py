@@ -20,6 +20,7 @@ import numpy as np
 
 from . import names
 from .actuator import RockerActuators
+from .driver import Driver, DriverParams
 from .forces import FlatSurface, ForceElements, ForceOptions, RoadSurface
 from .interface import Controller, Measurements
 from .kinematics import CornerKinematics
@@ -54,8 +55,7 @@ class SimConfig:
     """Stand-still settling before the run starts (not recorded)."""
     x_start_m: float = 0.0
     """World x of the sprung-mass centre at t = 0."""
-    speed_gain_Nm_per_mps: float = 1500.0
-    """Driver: proportional gain of the speed loop (total drive torque)."""
+    driver: DriverParams = field(default_factory=DriverParams)
     forces: ForceOptions = field(default_factory=ForceOptions)
     max_velocity: float = 500.0
     """Divergence bound on |qvel| (m/s or rad/s; wheel spin excluded)."""
@@ -129,11 +129,11 @@ class Simulation:
         road: RoadSurface | None = None,
         heightfield=None,
     ):
-        from .controllers.passive import Passive
+        from .controllers.passive import PassiveController
 
         self.vp = vp or VehicleParams()
         self.cfg = config or SimConfig()
-        self.controller = controller or Passive()
+        self.controller = controller or PassiveController()
         if not isinstance(self.controller, Controller):
             raise TypeError("controller must implement pals_mj.interface.Controller")
         self.road = road if road is not None else (heightfield or FlatSurface())
@@ -190,7 +190,7 @@ class Simulation:
             d.qvel[self.wheel_dofadr[i]] = v / max(0.05, d.xpos[b][2] - h)
         self.forces.reset()
         mujoco.mj_forward(m, d)
-        self._speed_int = 0.0
+        self.driver = Driver(cfg.driver, self.vp.wheelbase_m, cfg.speed_m_per_s)
         self.t = 0.0
         reset = getattr(self.controller, "reset", None)
         if reset is not None:
@@ -307,9 +307,6 @@ class Simulation:
         qpos_log = np.zeros((n_pose, m.nq))
         t_pose = np.zeros(n_pose)
         x0 = d.qpos[2]
-        v_target = cfg.speed_m_per_s
-        kp = cfg.speed_gain_Nm_per_mps
-        ki = 0.5 * kp
         demand = np.zeros(4)
         next_progress = 1.0
         il = ip = 0
@@ -333,11 +330,11 @@ class Simulation:
                     "expected 4 finite rocker torques (N m)"
                 )
             self.actuators.set_demand(demand)
-            # Driver: PI speed loop on the total drive torque.
-            err = v_target - meas.speed
-            self._speed_int += err * cfg.control_dt_s
-            self.forces.drive_torque_Nm = kp * err + ki * self._speed_int
-            d.ctrl[self.steer_act] = 0.0
+            yaw = quat_to_rpy(d.qpos[3:7])[2]
+            torque, rack = self.driver.step(cfg.control_dt_s, d.qpos[0], d.qpos[1], yaw,
+                                            meas.speed)
+            self.forces.drive_torque_Nm = torque
+            d.ctrl[self.steer_act] = rack
             for _ in range(n_sub):
                 self._physics_step()
             self.t += cfg.control_dt_s

@@ -2,7 +2,8 @@
 
 The spring's lower mount and the pushrod's mount slide along the lower arm; this
 tool finds the positions that give the axle's installation ratio (Table I) and
-the target beta at design, and prints them for ``pals_mj/params.py``.
+the target beta at design, plus the tie-rod inner height that removes bump
+steer, and prints them for ``pals_mj/params.py``.
 
     python tools/design_hardpoints.py [--beta 0.15]
 """
@@ -36,7 +37,14 @@ def solve(axle, vp, beta_target: float) -> tuple[float, float]:
         lambda y: kin(spring_y, y).beta(0.0) - beta_target, push_y0 - 0.2, push_y0 + 0.15,
         xtol=1e-6,
     )
-    return spring_y, push_y
+    # Bump steer: the tie rod must be normal to the planar velocity of its outer
+    # point (then its length does not change to first order with travel).
+    k = kin(spring_y, push_y)
+    outer = axle.hardpoints.tierod_outer
+    v = k.upright_point_rate((outer[1], outer[2]))
+    dy = outer[1] - axle.hardpoints.tierod_inner[1]
+    tierod_z = outer[2] + dy * v[0] / v[1]
+    return spring_y, push_y, tierod_z
 
 
 def main() -> None:
@@ -45,8 +53,8 @@ def main() -> None:
     args = ap.parse_args()
     vp = VehicleParams()
     for axle in (vp.front, vp.rear):
-        s, p = solve(axle, vp, args.beta)
-        print(f"{axle.name}: spring_arm_y={s:.4f}  pushrod_arm_y={p:.4f}")
+        s, p, z = solve(axle, vp, args.beta)
+        print(f"{axle.name}: spring_arm_y={s:.4f}  pushrod_arm_y={p:.4f}  tierod_inner_z={z:.4f}")
 
 
 if __name__ == "__main__":
