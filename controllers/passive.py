@@ -2,20 +2,29 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from pals_mj.interface import Measurements
 
-__all__ = ["Passive"]
+__all__ = ["PassiveController", "Passive"]
 
 
-class Passive:
+class PassiveController:
     """Zero rocker torque demand (the passive suspension; rotor inertia remains)."""
 
     name = "passive"
 
     def reset(self, control_period_s: float) -> None:
-        pass
+        """Check the period; there is no state."""
+        if not (math.isfinite(control_period_s) and control_period_s > 0):
+            raise ValueError(f"control_period_s = {control_period_s!r} must be > 0")
 
     def step(self, meas: Measurements) -> np.ndarray:
+        """Four zeros (N m)."""
         return np.zeros(4)
+
+
+#: The first name of this class (kept for existing imports).
+Passive = PassiveController
