@@ -1,0 +1,177 @@
+"""``pals synth``: synthesize the robust controllers and write controller files.
+
+``pals synth`` builds the generalized plant of the paper's fig1-9 from the
+vehicle parameter set (:func:`pals_mj.linear_equivalent.linear_equivalent`),
+runs the H-infinity synthesis (:func:`~pals_mj.controllers.hinf.hinf_synthesis`)
+and writes ``hinf.json`` (the implemented controller ``M K``, with its report).
+``--assets`` writes into the package's ``assets`` folder, which is how the
+shipped default is made; the synthesis is deterministic, so rerunning it
+regenerates the shipped file (a test checks this).
+
+The mu controller (D-K iteration, :mod:`pals_mj.controllers.dk`) is written by
+``--kind mu`` once that module provides it.
+
+BLAS threads: :func:`~pals_mj.controllers.hinf.hinf_synthesis` runs SLICOT
+with the loaded OpenBLAS libraries set to one thread at run time, so nothing
+has to be exported before Python starts.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import importlib.util
+from pathlib import Path
+
+import numpy as np
+
+from pals_mj.linear_equivalent import LinearEquivalentParams, linear_equivalent
+
+from .hinf import hinf_synthesis, sigma_max_sweep
+from .io import ControllerFile, save_controller, software_versions
+from .plant import generalized_plant, implemented_controller
+from .weights import Weights
+
+__all__ = ["add_arguments", "main", "synthesize_hinf_controller", "MEAS_UNITS"]
+
+MEAS_UNITS: tuple[str, ...] = ("N",) * 4 + ("m",) * 4 + ("m/s^2", "rad/s^2", "rad/s^2")
+
+
+def synthesize_hinf_controller(
+    lep: LinearEquivalentParams | None = None,
+    weights: Weights | None = None,
+    rtol: float = 1e-3,
+) -> tuple[ControllerFile, dict]:
+    """PALS-H-inf: synthesize ``K`` on the nominal plant and return ``M K`` as a file.
+
+    Parameters
+    ----------
+    lep : LinearEquivalentParams, optional
+        Default: ``linear_equivalent()`` of the default vehicle.
+    weights : Weights, optional
+        Default ``Weights()``.
+    rtol : float, optional
+        Bisection tolerance on gamma.
+
+    Returns
+    -------
+    cf : ControllerFile
+        ``name = "hinf"``, continuous, 11 inputs (``plant.MEAS_NAMES``), 4 force outputs.
+    extra : dict
+        ``{"K": K, "CL": CL, "P": P, "structure": st}`` for reports and tests.
+    """
+    lep = linear_equivalent() if lep is None else lep
+    wts = Weights() if weights is None else weights
+    p, st = generalized_plant(lep, uncertain=False, weights=wts)
+    k, cl, gamma, rep = hinf_synthesis(p, st.nmeas, st.ncon, rtol=rtol)
+    mk = implemented_controller(k, wts)
+    report = {
+        "method": "gamma bisection over SLICOT SB10FD, closed-loop norm verified by AB13DD "
+        "and a frequency sweep from 1e-4 rad/s",
+        "gamma": gamma,
+        "hinf": rep.as_dict(),
+        "order_K": int(k.nstates),
+        "order_implemented": int(mk.nstates),
+        "plant": {
+            "nstates": int(p.nstates),
+            "nw": st.nw,
+            "nz": st.nz,
+            "nmeas": st.nmeas,
+            "ncon": st.ncon,
+        },
+        "weights": wts.as_dict(),
+        "linear_equivalent": dataclasses.asdict(lep),
+        "software": software_versions(),
+    }
+    cf = ControllerFile(
+        name="hinf",
+        sys=mk,
+        input_units=list(MEAS_UNITS),
+        output_units=["N"] * 4,
+        report=report,
+    )
+    return cf, {"K": k, "CL": cl, "P": p, "structure": st}
+
+
+def _assets_dir() -> Path:
+    from importlib import resources
+
+    return Path(str(resources.files("pals_mj.assets")))
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options of ``pals synth``."""
+    parser.add_argument(
+        "--kind",
+        choices=("hinf", "mu", "all"),
+        default="hinf",
+        help="which controller(s) to synthesize (default hinf)",
+    )
+    where = parser.add_mutually_exclusive_group()
+    where.add_argument(
+        "--out-dir",
+        type=Path,
+        default=Path("."),
+        help="folder for <kind>.json (default: current folder)",
+    )
+    where.add_argument(
+        "--assets", action="store_true", help="write into the package assets (the shipped defaults)"
+    )
+    parser.add_argument(
+        "--rtol",
+        type=float,
+        default=1e-3,
+        help="relative tolerance of the gamma bisection (default 1e-3)",
+    )
+    parser.add_argument(
+        "--report",
+        action="store_true",
+        help="also plot the closed-loop singular values to <kind>_sigma.png",
+    )
+
+
+def _plot_sigma(cl, path: Path, gamma: float) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    w = np.logspace(-4, 4, 600)
+    sv = sigma_max_sweep(cl, w)
+    fig, ax = plt.subplots(figsize=(7, 4))
+    ax.semilogx(w / (2 * np.pi), sv, label=r"$\bar\sigma(F_l(P,K))$")
+    ax.axhline(gamma, color="k", ls="--", label=f"gamma = {gamma:.4g}")
+    ax.set_xlabel("frequency (Hz)")
+    ax.set_ylabel("largest singular value")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def main(args: argparse.Namespace) -> int:
+    """Run ``pals synth``; returns the exit status."""
+    out = _assets_dir() if args.assets else Path(args.out_dir)
+    kinds = ("hinf", "mu") if args.kind == "all" else (args.kind,)
+    if "hinf" in kinds:
+        cf, extra = synthesize_hinf_controller(rtol=args.rtol)
+        path = save_controller(out / "hinf.json", cf)
+        rep = cf.report["hinf"]
+        print(
+            f"hinf: gamma = {cf.report['gamma']:.6g} (lower {rep['gamma_lower']:.6g}), "
+            f"||CL|| = {rep['closed_loop_norm']:.6g}, order {cf.report['order_implemented']}, "
+            f"{rep['n_solves']} SB10FD solves, {rep['seconds']:.2f} s -> {path}"
+        )
+        if args.report:
+            _plot_sigma(extra["CL"], out / "hinf_sigma.png", cf.report["gamma"])
+    if "mu" in kinds:
+        if importlib.util.find_spec("pals_mj.controllers.dk") is None:
+            print("mu: pals_mj.controllers.dk (D-K iteration) is not available yet")
+            return 2
+        # TODO(issue 4): call the D-K entry point of pals_mj.controllers.dk here and
+        # save its implemented controller as mu.json, once that module's API is fixed.
+        print("mu: the D-K entry point of pals_mj.controllers.dk is not wired in yet")
+        return 2
+    return 0
+
