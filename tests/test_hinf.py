@@ -1,0 +1,99 @@
+"""H-infinity synthesis: a textbook value, independent norm checks on our plant."""
+
+from __future__ import annotations
+
+import ctypes
+
+import control as ct
+import numpy as np
+import pytest
+from pals_mj.controllers.hinf import (
+    _get_threads,
+    _openblas_handles,
+    hinf_synthesis,
+    lower_lft,
+    sigma_max_sweep,
+    single_threaded_blas,
+)
+from pals_mj.controllers.plant import generalized_plant
+
+from pals_mj.linear_equivalent import linear_equivalent
+
+
+def _sp_example_2_11():
+    """Skogestad & Postlethwaite, Multivariable Feedback Control, Example 2.11
+    (mixed sensitivity S/KS); the book gives gamma_min = 1.37 (also pinned by
+    python-control's own test of hinfsyn, robust_test.py::TestMixsyn)."""
+    s = ct.tf("s")
+    g = 200 / (10 * s + 1) / (0.05 * s + 1) ** 2
+    w1 = (s / 1.5 + 10) / (s + 10 * 1e-4)
+    return ct.augw(g, w1, ct.tf(1, 1))
+
+
+@pytest.mark.filterwarnings("ignore::FutureWarning")
+def test_textbook_gamma_within_one_percent():
+    p = _sp_example_2_11()
+    k, cl, gam, rep = hinf_synthesis(p, 1, 1, rtol=1e-4)
+    assert gam == pytest.approx(1.37, rel=1e-2)
+    # against SLICOT SB10AD's own gamma iteration (control.hinfsyn)
+    with single_threaded_blas():
+        _k2, _cl2, gam_ad, _rc = ct.hinfsyn(p, 1, 1)
+    assert gam == pytest.approx(gam_ad, rel=2e-4)
+    assert rep.gamma_lower < gam and gam / rep.gamma_lower - 1 <= 1e-4
+    assert np.all(np.linalg.eigvals(np.asarray(cl.A)).real < 0)
+
+
+def test_lower_lft_matches_python_control():
+    """Our F_l(P, K) (used for every verification) against control.lft, D22 != 0."""
+    rng = np.random.default_rng(3)
+    p = ct.rss(6, 5, 4, strictly_proper=False)
+    p = ct.ss(p.A, p.B, p.C, rng.normal(size=(5, 4)) * 0.3)
+    k = ct.ss(*(rng.normal(size=sh) * 0.3 for sh in ((3, 3), (3, 2), (2, 3), (2, 2))))
+    mine = lower_lft(p, k, nmeas=2, ncon=2)
+    ref = p.lft(k, nu=2, ny=2)
+    w = np.logspace(-2, 2, 50)
+    np.testing.assert_allclose(
+        [np.asarray(mine(1j * x)) for x in w], [np.asarray(ref(1j * x)) for x in w], rtol=1e-10
+    )
+
+
+def test_single_threaded_blas_sets_one_thread():
+    with single_threaded_blas() as before:
+        assert before, "no OpenBLAS found in the process"
+        for lib, sym in _openblas_handles():
+            assert _get_threads(lib, sym) in (1, None)
+    assert isinstance(ctypes.c_int(1).value, int)
+
+
+@pytest.fixture(scope="module")
+def paper_synthesis():
+    p, st = generalized_plant(linear_equivalent())
+    return p, st, hinf_synthesis(p, st.nmeas, st.ncon)
+
+
+def test_paper_plant_closed_loop_stable_and_norm_below_gamma(paper_synthesis):
+    p, st, (k, cl, gam, rep) = paper_synthesis
+    assert (k.ninputs, k.noutputs) == (st.nmeas, st.ncon)
+    # closed loop rebuilt by python-control's lft, not ours
+    cl2 = p.lft(k, nu=st.ncon, ny=st.nmeas)
+    poles = np.linalg.eigvals(np.asarray(cl2.A))
+    assert poles.real.max() < 0
+    # dense independent sweep from 1e-4 rad/s, refined around its own peak
+    w = np.logspace(-4, 5, 3000)
+    sv = sigma_max_sweep(cl2, w)
+    i = int(np.argmax(sv))
+    w2 = np.linspace(w[max(i - 1, 0)], w[min(i + 1, len(w) - 1)], 200)
+    peak = max(sv.max(), sigma_max_sweep(cl2, w2).max())
+    assert peak <= gam
+    assert peak >= 0.99 * rep.closed_loop_norm  # the sweep sees the same peak
+    assert gam / rep.gamma_lower - 1 <= rep.rtol
+    assert 10 < gam < 200  # the paper's plant: far from the trivial bounds
+
+
+def test_errors_name_the_argument():
+    p = _sp_example_2_11()
+    with pytest.raises(ValueError, match="nmeas"):
+        hinf_synthesis(p, 0, 1)
+    bad = ct.ss(p.A, p.B, p.C, np.zeros_like(np.asarray(p.D)))
+    with pytest.raises(ValueError, match="D12|D21"):
+        hinf_synthesis(bad, 1, 1)
