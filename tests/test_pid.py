@@ -1,0 +1,130 @@
+"""PID attitude loops, the LTI adapter and the blended scheme: hand-computed outputs."""
+
+from __future__ import annotations
+
+import control as ct
+import numpy as np
+import pytest
+from pals_mj.controllers.blended import BlendedController
+from pals_mj.controllers.linear_model import corner_geometry
+from pals_mj.controllers.lti_controller import LTIController, measurement_vector
+from pals_mj.controllers.pid import PID_GAINS, PIDAttitudeController
+
+from pals_mj.interface import Measurements
+from pals_mj.linear_equivalent import linear_equivalent
+
+BETA = np.array([0.15, 0.15, 0.14, 0.14])
+
+
+def _meas(**kw) -> Measurements:
+    base = dict(
+        t=0.0,
+        heave_acc=0.0,
+        pitch_acc=0.0,
+        roll_acc=0.0,
+        pitch=0.0,
+        roll=0.0,
+        pitch_rate=0.0,
+        roll_rate=0.0,
+        heave_vel=0.0,
+        susp_defl=np.zeros(4),
+        tire_defl=np.zeros(4),
+        rocker_angle=np.zeros(4),
+        rocker_torque=np.zeros(4),
+        beta=BETA,
+        speed=0.0,
+        lateral_acc=0.0,
+        longitudinal_acc=0.0,
+    )
+    base.update(kw)
+    return Measurements(**base)
+
+
+def test_table_ii_gains():
+    g = PID_GAINS
+    assert (g["pid"].pitch_kp, g["pid"].pitch_ki, g["pid"].pitch_kd) == (1000, 20000, 4)
+    assert (g["pid"].roll_kp, g["pid"].roll_ki, g["pid"].roll_kd) == (500, 5000, 4)
+    assert (g["pid-hinf"].pitch_ki, g["pid-hinf"].roll_ki) == (5000, 2500)
+    assert (g["pid-mu"].pitch_ki, g["pid-mu"].roll_kp, g["pid-mu"].roll_ki) == (6000, 2000, 2500)
+
+
+def test_pitch_loop_hand_values_and_restoring_moment():
+    c = PIDAttitudeController("pid")
+    m = _meas(pitch=0.002, pitch_rate=0.01, pitch_acc=0.5)
+    # 1000*0.01 + 20000*0.002 + 4*0.5 = 10 + 40 + 2 = 52 N m, front +, rear -
+    np.testing.assert_allclose(c.step(m), [52.0, 52.0, -52.0, -52.0], rtol=1e-14)
+    f = c.force_reference(m)
+    np.testing.assert_allclose(f, np.array([52.0, 52.0, -52.0, -52.0]) / BETA, rtol=1e-14)
+    x, _y = corner_geometry(linear_equivalent())
+    assert np.sum(-x * f) < 0  # moment about +y opposes theta > 0 (nose down)
+
+
+def test_roll_loop_hand_values_and_restoring_moment():
+    c = PIDAttitudeController("pid")
+    m = _meas(roll=-0.004, roll_rate=0.02, roll_acc=-1.0)
+    # 500*0.02 + 5000*(-0.004) + 4*(-1) = 10 - 20 - 4 = -14 N m; left -, right +
+    np.testing.assert_allclose(c.step(m), [14.0, -14.0, 14.0, -14.0], rtol=1e-14)
+    _x, y = corner_geometry(linear_equivalent())
+    # phi < 0 (left down): the moment about +x must be positive
+    assert np.sum(y * c.force_reference(m)) > 0
+
+
+def test_loops_add_then_saturate():
+    c = PIDAttitudeController("pid", torque_limit_Nm=273.0)
+    m = _meas(pitch=0.01, roll=0.01)  # pitch 200 N m, roll 50 N m
+    np.testing.assert_allclose(c.step(m), [150.0, 250.0, -250.0, -150.0])
+    m = _meas(pitch=0.05, roll=0.01)  # pitch 1000 N m: clipped per corner
+    np.testing.assert_allclose(c.step(m), [273.0, 273.0, -273.0, -273.0])
+
+
+def test_measurement_vector_signs_and_units():
+    m = _meas(
+        rocker_torque=np.array([15.0, -30.0, 14.0, 0.0]),
+        susp_defl=np.arange(4) * 1e-3,
+        heave_acc=0.1,
+        pitch_acc=0.2,
+        roll_acc=0.3,
+    )
+    y = measurement_vector(m, f_ref=np.array([100.0, 0.0, 0.0, 0.0]))
+    np.testing.assert_allclose(y[:4], [100.0 - 100.0, 200.0, -100.0, 0.0])
+    np.testing.assert_allclose(y[4:], [0, 1e-3, 2e-3, 3e-3, 0.1, 0.2, 0.3])
+
+
+def test_lti_controller_tustin_matches_c2d_simulation():
+    rng = np.random.default_rng(0)
+    sys = ct.ss(
+        -np.diag([1.0, 5.0]), rng.normal(size=(2, 11)), rng.normal(size=(4, 2)), np.zeros((4, 11))
+    )
+    c = LTIController(sys, name="t")
+    dt = 1e-3
+    c.reset(dt)
+    sd = ct.c2d(sys, dt, method="tustin")
+    x = np.zeros(2)
+    for k in range(20):
+        m = _meas(heave_acc=np.sin(k), pitch_acc=np.cos(k))
+        y = measurement_vector(m)
+        u_ref = np.asarray(sd.C) @ x + np.asarray(sd.D) @ y
+        x = np.asarray(sd.A) @ x + np.asarray(sd.B) @ y
+        np.testing.assert_allclose(c.step(m), np.clip(BETA * u_ref, -273, 273), rtol=1e-12)
+
+
+def test_blended_feeds_the_pid_reference_to_the_robust_controller():
+    # K = pure gain on the force-error channels: F = 2 * e_F
+    d = np.zeros((4, 11))
+    d[:, :4] = 2.0 * np.eye(4)
+    robust = LTIController(ct.ss(np.zeros((0, 0)), np.zeros((0, 11)), np.zeros((4, 0)), d))
+    b = BlendedController(PIDAttitudeController("pid-hinf"), robust)
+    b.reset(1e-3)
+    m = _meas(pitch=0.002, rocker_torque=BETA * 10.0)  # 10 N delivered on each corner
+    t_pid = 5000 * 0.002  # 10 N m
+    f_ref = np.array([t_pid, t_pid, -t_pid, -t_pid]) / BETA
+    np.testing.assert_allclose(b.step(m), BETA * 2.0 * (f_ref - 10.0), rtol=1e-12)
+
+
+def test_errors():
+    with pytest.raises(ValueError, match="gains"):
+        PIDAttitudeController("nope")
+    with pytest.raises(ValueError, match="beta"):
+        PIDAttitudeController().force_reference(_meas(beta=np.zeros(4)))
+    with pytest.raises(ValueError, match="inputs"):
+        LTIController(ct.ss(-1, 1, 1, 0))
