@@ -31,7 +31,7 @@
       <camera name="track" pos="-8 -6 2.5" xyaxes="0.6 -0.8 0 0.25 0.2 0.95" mode="trackcom"/>
       <body name="steering_rack" pos="1.398 0 -0.3284">
         <inertial pos="0 0 0" mass="2" diaginertia="0.02 0.001 0.02"/>
-        <joint name="steering_rack" type="slide" axis="0 1 0" range="-0.08 0.08" armature="20"/>
+        <joint name="steering_rack" type="slide" axis="0 1 0" range="-0.08 0.08" armature="100"/>
         <geom name="steering_rack" type="capsule" size="0.015" fromto="0 -0.3785 0 0 0.3785 0" class="arm"/>
         <site name="FL_tierod_in" pos="0 0.3785 0"/>
         <site name="FR_tierod_in" pos="0 -0.3785 0"/>

@@ -78,7 +78,7 @@ def build_mjcf(vp: VehicleParams | None = None) -> str:
     # Sprung bodies other than the chassis: rockers and the steering rack.
     rack_mass = 2.0
     other_sprung = sum(vp.axle(c).rocker_mass_kg for c in range(4)) + rack_mass
-    chassis_mass = vp.sprung_mass_kg - other_sprung
+    chassis_mass = vp.sprung_mass_nominal_kg - other_sprung
 
     a('<mujoco model="suv_pals">')
     a('  <compiler angle="radian" autolimits="true"/>')
@@ -144,7 +144,7 @@ def build_mjcf(vp: VehicleParams | None = None) -> str:
         f'        <inertial pos="0 0 0" mass="{_f(rack_mass)}" diaginertia="0.02 0.001 0.02"/>'
     )
     a('        <joint name="steering_rack" type="slide" axis="0 1 0" range="-0.08 0.08" '
-      'armature="20"/>')
+      'armature="100"/>')
     a(
         f'        <geom name="steering_rack" type="capsule" size="0.015" '
         f'fromto="{_v(0, -hp_f.tierod_inner[1], 0, 0, hp_f.tierod_inner[1], 0)}" class="arm"/>'

@@ -1,0 +1,41 @@
+"""Shared test helpers: small controllers and standing-car runs."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from pals_mj.forces import ForceOptions
+from pals_mj.params import VehicleParams
+from pals_mj.simulation import SimConfig, Simulation
+
+
+class NoisyTorque:
+    """White-noise rocker torques (N m), seeded: 'noisy actuator inputs'."""
+
+    name = "noisy"
+
+    def __init__(self, seed: int, amplitude_Nm: float = 150.0):
+        self.seed, self.amp = seed, amplitude_Nm
+
+    def reset(self, control_period_s: float) -> None:
+        self.rng = np.random.default_rng(self.seed)
+
+    def step(self, meas) -> np.ndarray:
+        return self.rng.uniform(-self.amp, self.amp, 4)
+
+
+def settled_sim(vp: VehicleParams | None = None, forces: ForceOptions | None = None,
+                settle_s: float = 3.0) -> Simulation:
+    """A car settled at stand-still on flat ground (state ready to be stepped)."""
+    cfg = SimConfig(duration_s=0.01, speed_kmh=0.0, settle_s=settle_s,
+                    forces=forces or ForceOptions())
+    sim = Simulation(vp, config=cfg)
+    sim.reset()
+    return sim
+
+
+def chassis_rest_state(sim: Simulation) -> None:
+    """Zero all velocities of a settled car."""
+    sim.data.qvel[:] = 0.0
+    mujoco.mj_forward(sim.model, sim.data)

@@ -1,0 +1,101 @@
+"""Controller files: exact round trip, validation errors, `pals synth` regenerates the asset."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+import control as ct
+import numpy as np
+import pytest
+from pals_mj.controllers import cli_synth
+from pals_mj.controllers.io import (
+    ControllerFile,
+    ControllerFileError,
+    load_controller,
+    save_controller,
+)
+from pals_mj.controllers.lti_controller import LTIController
+from pals_mj.controllers.registry import controller_file_path, make_controller
+
+from pals_mj.interface import Controller
+
+
+def _cf() -> ControllerFile:
+    rng = np.random.default_rng(1)
+    sys = ct.ss(
+        rng.normal(size=(3, 3)) / 3,
+        rng.normal(size=(3, 2)),
+        rng.normal(size=(1, 3)),
+        rng.normal(size=(1, 2)),
+        inputs=["a", "b"],
+        outputs=["f"],
+    )
+    return ControllerFile("t", sys, ["N", "m"], ["N"], {"gamma": 1.25, "mu": [1.5, 1.1]})
+
+
+def test_round_trip_is_exact(tmp_path):
+    cf = _cf()
+    p = save_controller(tmp_path / "c.json", cf)
+    back = load_controller(p)
+    for m in "ABCD":
+        assert np.array_equal(np.asarray(getattr(back.sys, m)), np.asarray(getattr(cf.sys, m)))
+    assert list(back.sys.input_labels) == ["a", "b"] and back.input_units == ["N", "m"]
+    assert back.report == cf.report and back.sys.isctime()
+
+
+@pytest.mark.parametrize(
+    ("field", "value", "match"),
+    [
+        ("format", "other", "format"),
+        ("version", 9, "version"),
+        ("dt", -1.0, "dt"),
+        ("B", [[1.0, 2.0]], "B: shape"),
+        ("D", [[float("nan"), 1.0]], "D"),
+        ("inputs", [{"name": "a"}], "inputs"),
+        ("report", [], "report"),
+    ],
+)
+def test_validation_names_the_field(tmp_path, field, value, match):
+    p = save_controller(tmp_path / "c.json", _cf())
+    doc = json.loads(p.read_text())
+    doc[field] = value
+    p.write_text(json.dumps(doc))
+    with pytest.raises(ControllerFileError, match=match):
+        load_controller(p)
+
+
+def test_save_checks_units():
+    cf = _cf()
+    cf.input_units = ["N"]
+    with pytest.raises(ControllerFileError, match="input_units"):
+        save_controller("/nonexistent/never.json", cf)
+
+
+def test_pals_synth_regenerates_the_shipped_hinf(tmp_path):
+    shipped = load_controller(controller_file_path("hinf"))
+    parser = argparse.ArgumentParser()
+    cli_synth.add_arguments(parser)
+    args = parser.parse_args(["--out-dir", str(tmp_path)])
+    assert cli_synth.main(args) == 0
+    new = load_controller(tmp_path / "hinf.json")
+    for m in "ABCD":
+        a, b = np.asarray(getattr(new.sys, m)), np.asarray(getattr(shipped.sys, m))
+        assert a.shape == b.shape
+        np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-12 * max(np.abs(b).max(), 1.0))
+    assert new.report["gamma"] == pytest.approx(shipped.report["gamma"], rel=1e-12)
+    assert new.report["weights"] == shipped.report["weights"]
+
+
+def test_registry_builds_every_available_controller():
+    for name in ("passive", "pid", "hinf", "pid-hinf"):
+        c = make_controller(name)
+        assert isinstance(c, Controller) and c.name == name
+        c.reset(1e-3)
+    assert isinstance(make_controller("hinf"), LTIController)
+    user = make_controller("pals_mj.controllers.pid:PIDAttitudeController", gains="pid-mu")
+    assert user.gains.roll_kp == 2000
+    with pytest.raises(ValueError, match="name"):
+        make_controller("nonsense")
+    with pytest.raises(FileNotFoundError, match="mu"):
+        make_controller("mu", controller_dir="/nonexistent")

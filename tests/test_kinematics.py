@@ -1,0 +1,81 @@
+"""Suspension ratios: the closed-form kinematics vs MuJoCo's constraint Jacobians,
+against the parameter set; beta checked by virtual work on the running model."""
+
+import mujoco
+import numpy as np
+import pytest
+
+from pals_mj.kinematics import CornerKinematics
+from pals_mj.linear_equivalent import linear_equivalent
+from pals_mj.mj_kinematics import corner_ratios
+from pals_mj.model import car_spec
+from pals_mj.params import CORNERS, VehicleParams
+
+
+@pytest.fixture(scope="module")
+def ratios():
+    from pals_mj.model import load_model
+
+    m = load_model()
+    d = mujoco.MjData(m)
+    mujoco.mj_resetDataKeyframe(m, d, 0)
+    return corner_ratios(m, d)
+
+
+def test_installation_ratios_and_wheel_rates_match_parameters(ratios):
+    vp = VehicleParams()
+    lep = linear_equivalent(vp)
+    for i, c in enumerate(CORNERS):
+        axle = vp.axle(i)
+        ir = ratios[c]["installation_ratio"]
+        assert ir == pytest.approx(axle.installation_ratio, rel=0.02)
+        assert axle.spring_rate_N_per_m * ir**2 == pytest.approx(
+            lep.k_eq_N_per_m[0 if i < 2 else 1], rel=0.02
+        )
+
+
+def test_beta_mujoco_equals_closed_form(ratios):
+    vp = VehicleParams()
+    for i, c in enumerate(CORNERS):
+        k = CornerKinematics(vp.axle(i), vp)
+        assert ratios[c]["beta"] > 0  # rocker axes: positive torque extends on every corner
+        assert ratios[c]["beta"] == pytest.approx(k.beta(0.0), rel=1e-4)
+        assert ratios[c]["installation_ratio"] == pytest.approx(k.installation_ratio(0.0),
+                                                                rel=1e-4)
+
+
+def test_beta_map_is_nonlinear_over_travel():
+    # Rocker at +-~33 deg at +-80 mm: beta falls off both ways (cosine of the rocker).
+    k = CornerKinematics(VehicleParams().front)
+    b0, bm, bp = k.beta(0.0), k.beta(-0.08), k.beta(0.08)
+    assert bm < b0 and bp < b0
+    assert 0.75 < min(bm, bp) / b0 < 0.95
+
+
+def test_rocker_torque_step_changes_tire_load_by_virtual_work():
+    """Chassis held; 100 N m on FL's rocker must add k_t/(k_t+k_w) * T/beta to its load."""
+    from pals_mj.forces import FlatSurface, ForceElements
+
+    vp = VehicleParams()
+    spec = car_spec(vp)
+    spec.delete(spec.body("chassis").first_joint())  # weld the chassis at the design pose
+    spec.delete(spec.key("home"))
+    m = spec.compile()
+    d = mujoco.MjData(m)
+    f = ForceElements(m, vp, FlatSurface())
+    act = m.actuator("FL_rocker_motor").id
+
+    def settle(torque):
+        for _ in range(4000):
+            mujoco.mj_step1(m, d)
+            f.apply(d, m.opt.timestep)
+            d.ctrl[act] = torque
+            mujoco.mj_step2(m, d)
+        return f.normal_force[0]
+
+    f0 = settle(0.0)
+    f1 = settle(100.0)
+    lep = linear_equivalent(vp)
+    kt, kw = lep.k_t_N_per_m, lep.k_eq_N_per_m[0]
+    expect = kt / (kt + kw) * 100.0 / lep.beta_m_per_rad[0]
+    assert f1 - f0 == pytest.approx(expect, rel=0.02)
