@@ -57,6 +57,8 @@ class SimConfig:
     """World x of the sprung-mass centre at t = 0."""
     driver: DriverParams = field(default_factory=DriverParams)
     forces: ForceOptions = field(default_factory=ForceOptions)
+    check_dt_s: float = 0.01
+    """Divergence/warning check period (s); a run stops within this of blowing up."""
     max_velocity: float = 500.0
     """Divergence bound on |qvel| (m/s or rad/s; wheel spin excluded)."""
 
@@ -72,6 +74,7 @@ class SimConfig:
         check("log_dt_s", self.log_dt_s, self.control_dt_s, 1.0)
         check("pose_dt_s", self.pose_dt_s, self.log_dt_s, 1.0)
         check("settle_s", self.settle_s, 0.0, 60.0)
+        check("check_dt_s", self.check_dt_s, self.control_dt_s, 1.0)
         check("x_start_m", self.x_start_m, -1e5, 1e5)
         for n, a, b in (
             ("control_dt_s", self.control_dt_s, self.physics_dt_s),
@@ -161,6 +164,10 @@ class Simulation:
         self.tire_static_defl = [
             nominal.static_tire_load_N(i) / self.vp.tire.stiffness_N_per_m for i in range(4)
         ]
+        self._wheel_design_z = np.array([w[2] for w in self.wheel_design_local])
+        self._tire_static_defl = np.array(self.tire_static_defl)
+        self._rocker_qadr_arr = np.array(self.rocker_qadr)
+        self._strut_idx = self.forces.sensor_idx[48:52]
         # beta maps from the planar kinematics (the MJCF shares its hardpoints).
         self._beta_s = np.linspace(-0.1, 0.1, 81)
         self._beta_tab = []
@@ -207,38 +214,35 @@ class Simulation:
 
     # ------------------------------------------------------------- sensing
     def measure(self) -> Measurements:
-        """The controller's measurements at the current state (see interface)."""
+        """The controller's measurements at the current state (see interface).
+
+        Positions and velocities are those after the last physics step; the
+        accelerations (``qacc``) are those MuJoCo computed for that step, i.e.
+        one physics step old (1 ms by default).
+        """
         d = self.data
-        c = self.chassis
-        R = d.xmat[c].reshape(3, 3)
-        pc = d.xpos[c]
-        roll, pitch, _ = quat_to_rpy(d.qpos[3:7])
-        w = d.qvel[3:6]  # body-frame angular velocity (free joint)
-        wd = d.qacc[3:6]
-        acc_world = d.qacc[0:3]
-        acc_local = R.T @ acc_world
-        defl = np.empty(4)
-        tdefl = np.empty(4)
-        for i, b in enumerate(self.wheel):
-            local = R.T @ (d.xpos[b] - pc)
-            defl[i] = local[2] - self.wheel_design_local[i][2]
-            tdefl[i] = self.forces.deflection[i] - self.tire_static_defl[i]
-        beta = np.array(
-            [np.interp(defl[i], self._beta_s, self._beta_tab[0 if i < 2 else 1]) for i in range(4)]
-        )
+        R = d.xmat[self.chassis].reshape(3, 3)
+        roll, pitch, self._yaw = quat_to_rpy(d.qpos[3:7].tolist())
+        local = (d.xpos[self.wheel] - d.xpos[self.chassis]) @ R  # rows: R^T (p - pc)
+        defl = local[:, 2] - self._wheel_design_z
+        acc_local = d.qacc[0:3] @ R
+        beta = np.concatenate([
+            np.interp(defl[:2], self._beta_s, self._beta_tab[0]),
+            np.interp(defl[2:], self._beta_s, self._beta_tab[1]),
+        ])
         return Measurements(
             t=self.t,
-            heave_acc=float(acc_world[2]),
-            pitch_acc=float(wd[1]),
-            roll_acc=float(wd[0]),
+            heave_acc=float(d.qacc[2]),
+            pitch_acc=float(d.qacc[4]),
+            roll_acc=float(d.qacc[3]),
             pitch=pitch,
             roll=roll,
-            pitch_rate=float(w[1]),
-            roll_rate=float(w[0]),
+            pitch_rate=float(d.qvel[4]),
+            roll_rate=float(d.qvel[3]),
             heave_vel=float(d.qvel[2]),
             susp_defl=defl,
-            tire_defl=tdefl,
-            rocker_angle=np.array([d.qpos[a] for a in self.rocker_qadr]),
+            tire_defl=self.forces.deflection - self._tire_static_defl,
+            rocker_angle=d.qpos[self._rocker_qadr_arr],
             rocker_torque=np.array(self.actuators.torque),
             beta=beta,
             speed=float(R[:, 0] @ d.qvel[0:3]),
@@ -254,11 +258,12 @@ class Simulation:
 
     def _check(self) -> None:
         d, m = self.data, self.model
-        for w in range(len(d.warning)):
-            if d.warning[w].number > 0:
-                raise SimulationDiverged(
-                    self.t, f"MuJoCo warning {mujoco.mjtWarning(w).name}", self._snapshot()
-                )
+        counts = d.warning.number
+        if counts.any():
+            w = int(np.argmax(counts > 0))
+            raise SimulationDiverged(
+                self.t, f"MuJoCo warning {mujoco.mjtWarning(w).name}", self._snapshot()
+            )
         v = np.abs(d.qvel)
         v[self.wheel_dofadr] = 0.0
         if not np.all(np.isfinite(d.qpos)) or not np.all(np.isfinite(d.qvel)):
@@ -310,10 +315,12 @@ class Simulation:
         demand = np.zeros(4)
         next_progress = 1.0
         il = ip = 0
+        check_every = max(1, int(round(cfg.check_dt_s / cfg.control_dt_s)))
         for k in range(n_ctrl + 1):
             meas = self.measure()
-            if k % log_every == 0 and il < n_log:
+            if k % check_every == 0 or k == n_ctrl:
                 self._check()
+            if k % log_every == 0 and il < n_log:
                 t_log[il] = self.t
                 self._log(S, C, il, meas, demand, x0)
                 if il % pose_every == 0 and ip < n_pose:
@@ -330,8 +337,7 @@ class Simulation:
                     "expected 4 finite rocker torques (N m)"
                 )
             self.actuators.set_demand(demand)
-            yaw = quat_to_rpy(d.qpos[3:7])[2]
-            torque, rack = self.driver.step(cfg.control_dt_s, d.qpos[0], d.qpos[1], yaw,
+            torque, rack = self.driver.step(cfg.control_dt_s, d.qpos[0], d.qpos[1], self._yaw,
                                             meas.speed)
             self.forces.drive_torque_Nm = torque
             d.ctrl[self.steer_act] = rack
@@ -365,7 +371,7 @@ class Simulation:
         S["heave_acc"][i] = meas.heave_acc
         S["pitch"][i] = meas.pitch
         S["roll"][i] = meas.roll
-        S["yaw"][i] = quat_to_rpy(d.qpos[3:7])[2]
+        S["yaw"][i] = self._yaw
         S["pitch_rate"][i] = meas.pitch_rate
         S["roll_rate"][i] = meas.roll_rate
         S["yaw_rate"][i] = d.qvel[5]
@@ -384,5 +390,5 @@ class Simulation:
         C["torque_demand"][i] = demand
         C["rocker_torque"][i] = meas.rocker_torque
         C["damper_force"][i] = f.damper_force
-        C["strut_vel"][i] = d.sensordata[f.sensor_idx[48:52]]
-        C["road_height"][i] = [c[2] for c in f.contact]
+        C["strut_vel"][i] = d.sensordata[self._strut_idx]
+        C["road_height"][i] = f.contact[:, 2]

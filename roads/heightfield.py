@@ -62,6 +62,43 @@ class OutsideHeightfieldError(RoadError):
     """A query point lies outside the heightfield's x or y extent."""
 
 
+def surface_query(table, nrow, ncol, x0, y0, dx, dy, x, y):
+    """Height and slopes of MuJoCo's heightfield surface at (x, y): the scalar kernel.
+
+    ``table`` holds the vertex heights (m) row by row (row = y, column = x), the
+    field's corner is at ``(x0, y0)`` with spacings ``dx, dy``. Returns
+    ``(z, dz/dx, dz/dy, inside)``. Pure scalar code, so the tire force elements
+    can also compile it with numba; MuJoCo splits each cell along the diagonal
+    (r, c)-(r+1, c+1).
+    """
+    u = (x - x0) / dx
+    v = (y - y0) / dy
+    cmax = ncol - 2
+    rmax = nrow - 2
+    if not (0.0 <= u <= cmax + 1.0 and 0.0 <= v <= rmax + 1.0):
+        return 0.0, 0.0, 0.0, False
+    c = int(u)
+    r = int(v)
+    if c > cmax:
+        c = cmax
+    if r > rmax:
+        r = rmax
+    fx = u - c
+    fy = v - r
+    i = r * ncol + c
+    z00 = table[i]
+    z10 = table[i + 1]
+    z11 = table[i + ncol + 1]
+    if fx >= fy:  # triangle (r,c), (r,c+1), (r+1,c+1)
+        gx = z10 - z00
+        gy = z11 - z10
+    else:  # triangle (r,c), (r+1,c), (r+1,c+1)
+        z01 = table[i + ncol]
+        gx = z11 - z01
+        gy = z01 - z00
+    return z00 + fx * gx + fy * gy, gx / dx, gy / dy, True
+
+
 @dataclass(frozen=True, kw_only=True, eq=False)
 class Heightfield:
     """Pure-data MuJoCo heightfield: elevations, size and the geom's world position.
@@ -200,38 +237,23 @@ class Heightfield:
             f"y_m allowed range [{yr[0]}, {yr[1]}]; got x_m={x}, y_m={y}"
         )
 
+    def surface_table(self) -> tuple:
+        """Arguments of :func:`surface_query` for this field: ``(table, nrow, ncol,
+        x0, y0, dx, dy)`` with ``table`` the flat float64 vertex heights (m)."""
+        return (
+            self._scalar_table(), self.nrow, self.ncol,
+            self.pos_m[0] - self.size[0], self.pos_m[1] - self.size[1], self.dx_m, self.dy_m,
+        )
+
     def _height_and_slope_scalar(self, x: float, y: float) -> tuple[float, float, float]:
-        sx, sy = self.size[0], self.size[1]
-        ncol = self.ncol
-        dx = 2.0 * sx / (ncol - 1)
-        dy = 2.0 * sy / (self.nrow - 1)
-        u = (x - self.pos_m[0] + sx) / dx
-        v = (y - self.pos_m[1] + sy) / dy
-        cmax = ncol - 2
-        rmax = self.nrow - 2
-        if not (0.0 <= u <= cmax + 1.0 and 0.0 <= v <= rmax + 1.0):
-            raise self._outside(x, y)
-        c = int(u)
-        r = int(v)
-        if c > cmax:
-            c = cmax
-        if r > rmax:
-            r = rmax
-        fx = u - c
-        fy = v - r
         t = self._table if self._table is not None else self._scalar_table()
-        i = r * ncol + c
-        z00 = t[i]
-        z10 = t[i + 1]
-        z11 = t[i + ncol + 1]
-        if fx >= fy:  # triangle (r,c), (r,c+1), (r+1,c+1)
-            gx = z10 - z00
-            gy = z11 - z10
-        else:  # triangle (r,c), (r+1,c), (r+1,c+1)
-            z01 = t[i + ncol]
-            gx = z11 - z01
-            gy = z01 - z00
-        return z00 + fx * gx + fy * gy, gx / dx, gy / dy
+        z, gx, gy, ok = surface_query(
+            t, self.nrow, self.ncol, self.pos_m[0] - self.size[0],
+            self.pos_m[1] - self.size[1], self.dx_m, self.dy_m, x, y,
+        )
+        if not ok:
+            raise self._outside(x, y)
+        return z, gx, gy
 
     def _height_and_slope_array(
         self, x_m: ArrayLike, y_m: ArrayLike
@@ -241,8 +263,9 @@ class Heightfield:
         )
         sx, sy = self.size[0], self.size[1]
         dx, dy = self.dx_m, self.dy_m
-        u = (x - self.pos_m[0] + sx) / dx
-        v = (y - self.pos_m[1] + sy) / dy
+        # Same arithmetic as surface_query, so both paths agree to the last bit.
+        u = (x - (self.pos_m[0] - sx)) / dx
+        v = (y - (self.pos_m[1] - sy)) / dy
         if not (
             np.all((u >= 0.0) & (u <= self.ncol - 1)) and np.all((v >= 0.0) & (v <= self.nrow - 1))
         ):
