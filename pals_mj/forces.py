@@ -283,7 +283,8 @@ class ForceElements:
         )
         if bad >= 0:
             o = 12 * bad
-            x, y = float(d.sensordata[self.sensor_idx[o]]), float(d.sensordata[self.sensor_idx[o + 1]])
+            x = float(d.sensordata[self.sensor_idx[o]])
+            y = float(d.sensordata[self.sensor_idx[o + 1]])
             self.road.height_and_slope(x, y)  # raises the road's own error with the ranges
             raise OutsideHeightfieldError(f"wheel {bad} left the road at x={x}, y={y}")
 

@@ -133,7 +133,8 @@ def build_mjcf(vp: VehicleParams | None = None) -> str:
     )
     a(
         f'      <geom name="cabin" type="box" size="{_v(1.2, 0.82, 0.22)}" '
-        f'pos="{_v(-0.25, 0, 1.35 - vp.cg_height_m)}" material="body_paint" rgba="0.2 0.4 0.7 0.6"/>'
+        f'pos="{_v(-0.25, 0, 1.35 - vp.cg_height_m)}" material="body_paint" '
+          f'rgba="0.2 0.4 0.7 0.6"/>'
     )
     a('      <site name="imu" pos="0 0 0"/>')
     a('      <camera name="track" pos="-8 -6 2.5" xyaxes="0.6 -0.8 0 0.25 0.2 0.95" '
@@ -151,7 +152,8 @@ def build_mjcf(vp: VehicleParams | None = None) -> str:
     )
     for c in (0, 1):
         side = 1.0 if c == 0 else -1.0
-        a(f'        <site name="{CORNERS[c]}_tierod_in" pos="{_v(0, side * hp_f.tierod_inner[1], 0)}"/>')
+        a(f'        <site name="{CORNERS[c]}_tierod_in" '
+          f'pos="{_v(0, side * hp_f.tierod_inner[1], 0)}"/>')
     a("      </body>")
 
     for c, name in enumerate(CORNERS):
@@ -184,14 +186,17 @@ def build_mjcf(vp: VehicleParams | None = None) -> str:
           f'range="{_v(q_lo, q_hi)}" solreflimit="0.01 0.7"/>')
         a(f'        <geom name="{name}_lca" class="arm" fromto="0 0 0 '
           f'{_v(*_sub(P(hp.lca_outer), P(hp.lca_pivot)))}"/>')
-        a(f'        <site name="{name}_spring_bot" pos="{_v(*_sub(P(hp.spring_arm), P(hp.lca_pivot)))}"/>')
+        a(f'        <site name="{name}_spring_bot" '
+          f'pos="{_v(*_sub(P(hp.spring_arm), P(hp.lca_pivot)))}"/>')
         a(f'        <site name="{name}_pushrod_bot" '
           f'pos="{_v(*_sub(P(hp.pushrod_arm), P(hp.lca_pivot)))}"/>')
-        a(f'        <body name="{name}_upright" pos="{_v(*_sub(P(hp.lca_outer), P(hp.lca_pivot)))}">')
+        a(f'        <body name="{name}_upright" '
+          f'pos="{_v(*_sub(P(hp.lca_outer), P(hp.lca_pivot)))}">')
         a("          " + inertial("upright", hp.lca_outer))
         a(f'          <joint name="{name}_upright" type="ball"/>')
         up_mid = _sub(P(hp.uca_outer), P(hp.lca_outer))
-        a(f'          <geom name="{name}_upright" class="arm" size="0.03" fromto="0 0 0 {_v(*up_mid)}" '
+        a(f'          <geom name="{name}_upright" class="arm" size="0.03" '
+          f'fromto="0 0 0 {_v(*up_mid)}" '
           'rgba="0.55 0.55 0.6 1"/>')
         a(f'          <geom name="{name}_steer_arm" class="arm" size="0.012" fromto="0 0 0 '
           f'{_v(*_sub(P(hp.tierod_outer), P(hp.lca_outer)))}"/>')
@@ -201,11 +206,14 @@ def build_mjcf(vp: VehicleParams | None = None) -> str:
         wpos = _sub(P(hp.wheel_center), P(hp.lca_outer))
         a(f'          <body name="{name}_wheel" pos="{_v(*wpos)}">')
         wb = bodies["wheel"]
-        a(f'            <inertial pos="0 0 0" mass="{_f(wb.mass_kg)}" diaginertia="{_v(*wb.diag_inertia)}"/>')
+        a(f'            <inertial pos="0 0 0" mass="{_f(wb.mass_kg)}" '
+          f'diaginertia="{_v(*wb.diag_inertia)}"/>')
         a(f'            <joint name="{name}_wheel" type="hinge" axis="0 1 0"/>')
-        a(f'            <geom name="{name}_tire" class="wheel" size="{_v(tire.unloaded_radius_m, tire.width_m / 2)}" '
+        a(f'            <geom name="{name}_tire" class="wheel" '
+          f'size="{_v(tire.unloaded_radius_m, tire.width_m / 2)}" '
           'zaxis="0 1 0"/>')
-        a(f'            <geom name="{name}_rim" type="box" size="{_v(0.3, 0.005, 0.04)}" pos="{_v(0, side * 0.13, 0)}" '
+        a(f'            <geom name="{name}_rim" type="box" size="{_v(0.3, 0.005, 0.04)}" '
+          f'pos="{_v(0, side * 0.13, 0)}" '
           'rgba="0.8 0.8 0.85 1"/>')
         a(f'            <site name="{name}_wheel_center" pos="0 0 0"/>')
         a("          </body>")
@@ -217,7 +225,8 @@ def build_mjcf(vp: VehicleParams | None = None) -> str:
         a(f'        <joint name="{name}_uca" type="hinge" axis="{ax_x}"/>')
         a(f'        <geom name="{name}_uca" class="arm" fromto="0 0 0 '
           f'{_v(*_sub(P(hp.uca_outer), P(hp.uca_pivot)))}"/>')
-        a(f'        <site name="{name}_ubj_arm" pos="{_v(*_sub(P(hp.uca_outer), P(hp.uca_pivot)))}"/>')
+        a(f'        <site name="{name}_ubj_arm" '
+          f'pos="{_v(*_sub(P(hp.uca_outer), P(hp.uca_pivot)))}"/>')
         a("      </body>")
         # --- rocker ---
         a(f'      <body name="{name}_rocker" pos="{_v(*P(hp.rocker_pivot))}">')
@@ -232,7 +241,8 @@ def build_mjcf(vp: VehicleParams | None = None) -> str:
         a(f'      <site name="{name}_spring_top" pos="{_v(*P(hp.spring_chassis))}"/>')
         if not axle.steerable:
             a(f'      <site name="{name}_tierod_in" pos="{_v(*P(hp.tierod_inner))}"/>')
-        a(f'      <site name="{name}_corner" pos="{_v(*P((0.0, hp.wheel_center[1], vp.cg_height_m)))}"/>')
+        a(f'      <site name="{name}_corner" '
+          f'pos="{_v(*P((0.0, hp.wheel_center[1], vp.cg_height_m)))}"/>')
     a("    </body>")
     a("  </worldbody>")
 
@@ -287,9 +297,12 @@ def build_mjcf(vp: VehicleParams | None = None) -> str:
     # Read by the force elements right after mj_step1 (position/velocity stage).
     for name in CORNERS:
         a(f'    <framepos name="{name}_wheel_pos" objtype="site" objname="{name}_wheel_center"/>')
-        a(f'    <frameyaxis name="{name}_wheel_axis" objtype="site" objname="{name}_wheel_center"/>')
-        a(f'    <framelinvel name="{name}_wheel_linvel" objtype="site" objname="{name}_wheel_center"/>')
-        a(f'    <frameangvel name="{name}_wheel_angvel" objtype="site" objname="{name}_wheel_center"/>')
+        a(f'    <frameyaxis name="{name}_wheel_axis" objtype="site" '
+          f'objname="{name}_wheel_center"/>')
+        a(f'    <framelinvel name="{name}_wheel_linvel" objtype="site" '
+          f'objname="{name}_wheel_center"/>')
+        a(f'    <frameangvel name="{name}_wheel_angvel" objtype="site" '
+          f'objname="{name}_wheel_center"/>')
     for name in CORNERS:
         a(f'    <tendonvel name="{name}_strut_vel" tendon="{name}_spring"/>')
     a("  </sensor>")

@@ -8,6 +8,7 @@ import json
 import control as ct
 import numpy as np
 import pytest
+
 from pals_mj.controllers import cli_synth
 from pals_mj.controllers.io import (
     ControllerFile,
@@ -17,7 +18,6 @@ from pals_mj.controllers.io import (
 )
 from pals_mj.controllers.lti_controller import LTIController
 from pals_mj.controllers.registry import controller_file_path, make_controller
-
 from pals_mj.interface import Controller
 
 

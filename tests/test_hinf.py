@@ -7,6 +7,7 @@ import ctypes
 import control as ct
 import numpy as np
 import pytest
+
 from pals_mj.controllers.hinf import (
     _get_threads,
     _openblas_handles,
@@ -16,7 +17,6 @@ from pals_mj.controllers.hinf import (
     single_threaded_blas,
 )
 from pals_mj.controllers.plant import generalized_plant
-
 from pals_mj.linear_equivalent import linear_equivalent
 
 

@@ -2,7 +2,6 @@
 against the parameter set; beta checked by virtual work on the running model."""
 
 import mujoco
-import numpy as np
 import pytest
 
 from pals_mj.kinematics import CornerKinematics

@@ -7,6 +7,7 @@ import itertools
 
 import numpy as np
 import pytest
+
 from pals_mj.controllers.linear_model import (
     DELTA_NAMES,
     INPUT_NAMES,
@@ -20,7 +21,6 @@ from pals_mj.controllers.linear_model import (
     warp_vector,
 )
 from pals_mj.controllers.plant import generalized_plant
-
 from pals_mj.linear_equivalent import linear_equivalent
 
 

@@ -6,9 +6,9 @@ import pytest
 
 from pals_mj.linear_equivalent import linear_equivalent
 from pals_mj.params import (
-    G,
     ActuatorParams,
     DamperCurve,
+    G,
     ParameterError,
     TireParams,
     VehicleParams,

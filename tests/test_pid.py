@@ -5,11 +5,11 @@ from __future__ import annotations
 import control as ct
 import numpy as np
 import pytest
+
 from pals_mj.controllers.blended import BlendedController
 from pals_mj.controllers.linear_model import corner_geometry
 from pals_mj.controllers.lti_controller import LTIController, measurement_vector
 from pals_mj.controllers.pid import PID_GAINS, PIDAttitudeController
-
 from pals_mj.interface import Measurements
 from pals_mj.linear_equivalent import linear_equivalent
 

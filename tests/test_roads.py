@@ -12,6 +12,8 @@ import math
 import mujoco
 import numpy as np
 import pytest
+from scipy.signal import coherence, welch
+
 from pals_mj.roads import (
     HeightfieldSizeError,
     Iso8608Road,
@@ -27,8 +29,6 @@ from pals_mj.roads import (
     iso8608_gd_n0,
     iso8608_profile,
 )
-from scipy.signal import coherence, welch
-
 from pals_mj.terrain import add_heightfield
 
 CLASS_C_GD_N0_M3 = 256e-6  # ISO 8608 Table 1 / annex, class C geometric mean

@@ -19,10 +19,10 @@ from pathlib import Path
 
 import control as ct
 import numpy as np
+
 from pals_mj.controllers.hinf import hinf_norm, hinf_synthesis, lower_lft, single_threaded_blas
 from pals_mj.controllers.plant import generalized_plant
 from pals_mj.controllers.weights import Weights
-
 from pals_mj.linear_equivalent import linear_equivalent
 
 OUT = Path(__file__).resolve().parents[1] / "docs" / "bench_synthesis.md"
