@@ -1,0 +1,47 @@
+"""`pals run`: outputs in the documented formats, metrics equal to the arrays, clear errors."""
+
+import json
+
+import numpy as np
+import pytest
+
+from pals_mj.cli import main
+from pals_mj.output import load_run
+
+
+def test_pals_run_writes_documented_outputs(tmp_path):
+    out = tmp_path / "run"
+    rc = main(["run", "--road", "bump", "--duration", "2.5", "--out", str(out), "--quiet"])
+    assert rc == 0
+    for f in ("timeseries.npz", "timeseries.csv", "metrics.json", "run.json"):
+        assert (out / f).stat().st_size > 0
+    r = load_run(out)
+    metrics = json.loads((out / "metrics.json").read_text())
+    acc = r.signals["heave_acc"]
+    assert len(r.signals["t"]) == 2501  # 2.5 s at 1 kHz, both ends
+    assert metrics["heave_acc"]["rms"] == pytest.approx(np.sqrt(np.mean(acc**2)), rel=1e-12)
+    assert metrics["heave_acc"]["p2p"] == pytest.approx(np.ptp(acc), rel=1e-12)
+    csv = np.genfromtxt(out / "timeseries.csv", delimiter=",", names=True)
+    np.testing.assert_allclose(csv["tire_defl_FL"], r.signals["tire_defl"][:, 0], rtol=1e-8,
+                               atol=1e-12)
+    meta = json.loads((out / "run.json").read_text())
+    assert meta["scenario"]["road"] == "bump" and meta["sprung_mass_kg"] == 2700.0
+    # The front wheels went over the 5 cm bump: the road under FL peaked at its height.
+    assert r.signals["road_height"][:, 0].max() == pytest.approx(0.05, abs=2e-4)
+
+
+@pytest.mark.parametrize(
+    "args, text",
+    [
+        (["--payload", "5000"], "sprung_mass_kg = 5000.0 is outside the allowed range"),
+        (["--road", "cobbles"], "road = 'cobbles' must be one of flat, bump, iso8608"),
+        (["--road", "iso8608", "--road-class", "K"], "road_class = 'K'"),
+        (["--speed", "-3"], "speed_kmh = -3.0 is outside the allowed range [0.0, 250.0]"),
+        (["--controller", "nonsense"], "nonsense"),
+    ],
+)
+def test_pals_run_rejects_bad_options(tmp_path, capsys, args, text):
+    rc = main(["run", *args, "--out", str(tmp_path / "x"), "--quiet"])
+    assert rc == 2
+    assert text in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()
