@@ -1,0 +1,114 @@
+"""``pals view FILE.rrd``: open a rerun recording in the viewer bundled with rerun-sdk.
+
+On a desktop this starts the native viewer. On a machine without a display it
+says what to do instead (copy the file to a desktop, or ``--web`` to serve the
+web viewer over HTTP) and exits with status 3, without a stack trace.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+__all__ = ["add_arguments", "main", "viewer_binary", "has_display"]
+
+EXIT_BAD_FILE = 2
+EXIT_NO_VIEWER = 3
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """Arguments of ``pals view``."""
+    p.add_argument("file", metavar="FILE.rrd", help="a recording written by `pals run --rerun`")
+    p.add_argument("--web", action="store_true",
+                   help="serve the web viewer over HTTP instead (works without a display)")
+    p.add_argument("--web-port", type=int, default=9090, help="HTTP port of --web (default 9090)")
+    p.add_argument("--print-command", action="store_true",
+                   help="print the viewer command instead of running it")
+
+
+def viewer_binary() -> str | None:
+    """Path of the rerun viewer executable (the one rerun-sdk bundles), or None."""
+    env = os.environ.get("RERUN_CLI_PATH")
+    if env and Path(env).is_file():
+        return env
+    try:
+        import rerun_cli
+    except ImportError:
+        rerun_cli = None
+    if rerun_cli is not None:
+        exe = Path(rerun_cli.__file__).parent / ("rerun.exe" if os.name == "nt" else "rerun")
+        if exe.is_file():
+            return str(exe)
+    return shutil.which("rerun")
+
+
+def has_display() -> bool:
+    """Whether a native window can open (always on macOS and Windows)."""
+    if sys.platform in ("darwin", "win32"):
+        return True
+    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
+                or os.environ.get("WAYLAND_SOCKET"))
+
+
+def _err(msg: str) -> None:
+    print(f"pals view: {msg}", file=sys.stderr)
+
+
+def _check_file(path: Path) -> str | None:
+    """An error message if ``path`` is not a readable recording, else None."""
+    if not path.is_file():
+        return f"{path}: no such file"
+    try:
+        from rerun.chunk import RrdReader
+
+        if not RrdReader(path).recordings():
+            return f"{path}: the file holds no recording"
+    except Exception as e:  # not an .rrd, truncated, or from an incompatible version
+        return f"{path}: not a readable rerun recording ({type(e).__name__}: {e})"
+    return None
+
+
+def main(args: argparse.Namespace) -> int:
+    """Run ``pals view``; returns the exit status."""
+    path = Path(args.file)
+    problem = _check_file(path)
+    if problem:
+        _err(problem)
+        return EXIT_BAD_FILE
+    exe = viewer_binary()
+    if exe is None:
+        _err("the rerun viewer was not found; install the project's rerun-sdk "
+             "(pip install 'rerun-sdk>=0.41,<0.42'), which bundles it")
+        return EXIT_NO_VIEWER
+    if args.web:
+        cmd = [exe, "--serve-web", "--web-viewer-port", str(args.web_port), str(path)]
+    else:
+        cmd = [exe, str(path)]
+    if args.print_command:
+        print(" ".join(cmd))
+        return 0
+    if not args.web and not has_display():
+        _err(
+            "no display here (neither DISPLAY nor WAYLAND_DISPLAY is set), so the native "
+            "viewer cannot open. Either:\n"
+            f"  * copy {path} to a desktop with rerun-sdk 0.41 and run: rerun {path.name}\n"
+            f"  * or serve the web viewer from here: pals view {path} --web\n"
+            f"    then open http://<this host>:{args.web_port} in a browser (forward ports "
+            f"{args.web_port} and 9876, e.g. ssh -L {args.web_port}:localhost:{args.web_port} "
+            "-L 9876:localhost:9876)"
+        )
+        return EXIT_NO_VIEWER
+    if args.web:
+        print(f"pals view: serving {path} at http://localhost:{args.web_port} (Ctrl-C stops)",
+              file=sys.stderr)
+    try:
+        return subprocess.call(cmd)
+    except KeyboardInterrupt:
+        return 0
+    except OSError as e:
+        _err(f"could not start the viewer {exe}: {e}")
+        return EXIT_NO_VIEWER
