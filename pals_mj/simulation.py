@@ -26,8 +26,12 @@ from .interface import Controller, Measurements
 from .kinematics import CornerKinematics
 from .model import load_model
 from .params import CORNERS, ParameterError, VehicleParams
+from .sensing import COLUMNS, CORNER_SIGNALS, N_COLUMNS, SCALAR_SIGNALS, sense
 
-__all__ = ["SimConfig", "Simulation", "SimulationDiverged", "RunResult", "quat_to_rpy"]
+__all__ = [
+    "SimConfig", "Simulation", "SimulationDiverged", "RunResult", "quat_to_rpy",
+    "SCALAR_SIGNALS", "CORNER_SIGNALS",
+]
 
 
 class SimulationDiverged(RuntimeError):
@@ -99,17 +103,6 @@ def quat_to_rpy(q) -> tuple[float, float, float]:
     return roll, pitch, yaw
 
 
-SCALAR_SIGNALS = (
-    "x", "speed", "heave", "heave_vel", "heave_acc", "pitch", "roll", "yaw", "pitch_rate",
-    "roll_rate", "yaw_rate", "pitch_acc", "roll_acc", "lateral_acc", "longitudinal_acc",
-    "drive_torque", "loop_gap",
-)
-CORNER_SIGNALS = (
-    "susp_defl", "tire_defl", "tire_load", "tire_fx", "tire_fy", "rocker_angle",
-    "torque_demand", "rocker_torque", "damper_force", "strut_vel", "road_height",
-)
-
-
 @dataclass
 class RunResult:
     """Time series of one run plus its metadata (see docs/outputs.md)."""
@@ -168,12 +161,17 @@ class Simulation:
         self._tire_static_defl = np.array(self.tire_static_defl)
         self._rocker_qadr_arr = np.array(self.rocker_qadr)
         self._strut_idx = self.forces.sensor_idx[48:52]
+        self._wheel_ids = np.array(self.wheel)
+        self._row = np.zeros(N_COLUMNS)
+        self._demand = np.zeros(4)
+        self._z0 = 0.0
         # beta maps from the planar kinematics (the MJCF shares its hardpoints).
         self._beta_s = np.linspace(-0.1, 0.1, 81)
         self._beta_tab = []
         for ax in (self.vp.front, self.vp.rear):
             k = CornerKinematics(ax, self.vp)
             self._beta_tab.append(np.array([k.beta(s) for s in self._beta_s]))
+        self._beta_tab = np.array(self._beta_tab)
         self.t = 0.0
 
     # ------------------------------------------------------------------ setup
@@ -213,6 +211,19 @@ class Simulation:
         mujoco.mj_step2(m, d)
 
     # ------------------------------------------------------------- sensing
+    def sense(self, demand=None) -> np.ndarray:
+        """Fill and return the signal row of the current state (see pals_mj.sensing)."""
+        d = self.data
+        sense(
+            d.qpos, d.qvel, d.qacc, d.xpos, d.xmat, d.sensordata, d.efc_pos, int(d.ne),
+            self.chassis, self._wheel_ids, self._wheel_design_z, self._tire_static_defl,
+            self._rocker_qadr_arr, self._strut_idx, self._beta_s, self._beta_tab,
+            self.forces.out, np.asarray(self.actuators.torque),
+            self._demand if demand is None else demand, self.forces.drive_torque_Nm,
+            self._z0, self._row,
+        )
+        return self._row
+
     def measure(self) -> Measurements:
         """The controller's measurements at the current state (see interface).
 
@@ -220,34 +231,26 @@ class Simulation:
         accelerations (``qacc``) are those MuJoCo computed for that step, i.e.
         one physics step old (1 ms by default).
         """
-        d = self.data
-        R = d.xmat[self.chassis].reshape(3, 3)
-        roll, pitch, self._yaw = quat_to_rpy(d.qpos[3:7].tolist())
-        local = (d.xpos[self.wheel] - d.xpos[self.chassis]) @ R  # rows: R^T (p - pc)
-        defl = local[:, 2] - self._wheel_design_z
-        acc_local = d.qacc[0:3] @ R
-        beta = np.concatenate([
-            np.interp(defl[:2], self._beta_s, self._beta_tab[0]),
-            np.interp(defl[2:], self._beta_s, self._beta_tab[1]),
-        ])
+        r = self.sense().copy()
+        c = COLUMNS
         return Measurements(
             t=self.t,
-            heave_acc=float(d.qacc[2]),
-            pitch_acc=float(d.qacc[4]),
-            roll_acc=float(d.qacc[3]),
-            pitch=pitch,
-            roll=roll,
-            pitch_rate=float(d.qvel[4]),
-            roll_rate=float(d.qvel[3]),
-            heave_vel=float(d.qvel[2]),
-            susp_defl=defl,
-            tire_defl=self.forces.deflection - self._tire_static_defl,
-            rocker_angle=d.qpos[self._rocker_qadr_arr],
-            rocker_torque=np.array(self.actuators.torque),
-            beta=beta,
-            speed=float(R[:, 0] @ d.qvel[0:3]),
-            lateral_acc=float(acc_local[1]),
-            longitudinal_acc=float(acc_local[0]),
+            heave_acc=float(r[c["heave_acc"]]),
+            pitch_acc=float(r[c["pitch_acc"]]),
+            roll_acc=float(r[c["roll_acc"]]),
+            pitch=float(r[c["pitch"]]),
+            roll=float(r[c["roll"]]),
+            pitch_rate=float(r[c["pitch_rate"]]),
+            roll_rate=float(r[c["roll_rate"]]),
+            heave_vel=float(r[c["heave_vel"]]),
+            susp_defl=r[c["susp_defl"]],
+            tire_defl=r[c["tire_defl"]],
+            rocker_angle=r[c["rocker_angle"]],
+            rocker_torque=r[c["rocker_torque"]],
+            beta=r[c["beta"]],
+            speed=float(r[c["speed"]]),
+            lateral_acc=float(r[c["lateral_acc"]]),
+            longitudinal_acc=float(r[c["longitudinal_acc"]]),
         )
 
     def loop_gap(self) -> float:
@@ -306,23 +309,23 @@ class Simulation:
         n_ctrl = int(round(cfg.duration_s / cfg.control_dt_s))
         n_log = n_ctrl // log_every + 1
         n_pose = (n_log - 1) // pose_every + 1
-        S = {k: np.zeros(n_log) for k in SCALAR_SIGNALS}
-        C = {k: np.zeros((n_log, 4)) for k in CORNER_SIGNALS}
+        rows = np.zeros((n_log, N_COLUMNS))
         t_log = np.zeros(n_log)
         qpos_log = np.zeros((n_pose, m.nq))
         t_pose = np.zeros(n_pose)
-        x0 = d.qpos[2]
-        demand = np.zeros(4)
+        self._z0 = float(d.qpos[2])
+        self._demand = np.zeros(4)
         next_progress = 1.0
         il = ip = 0
         check_every = max(1, int(round(cfg.check_dt_s / cfg.control_dt_s)))
+        yaw_col, x_col = COLUMNS["yaw"], COLUMNS["x"]
         for k in range(n_ctrl + 1):
             meas = self.measure()
             if k % check_every == 0 or k == n_ctrl:
                 self._check()
             if k % log_every == 0 and il < n_log:
                 t_log[il] = self.t
-                self._log(S, C, il, meas, demand, x0)
+                rows[il] = self._row
                 if il % pose_every == 0 and ip < n_pose:
                     qpos_log[ip] = d.qpos
                     t_pose[ip] = self.t
@@ -336,9 +339,10 @@ class Simulation:
                     f"controller {self.controller.name!r} returned {demand!r}: "
                     "expected 4 finite rocker torques (N m)"
                 )
+            self._demand = demand
             self.actuators.set_demand(demand)
-            torque, rack = self.driver.step(cfg.control_dt_s, d.qpos[0], d.qpos[1], self._yaw,
-                                            meas.speed)
+            torque, rack = self.driver.step(cfg.control_dt_s, self._row[x_col], d.qpos[1],
+                                            self._row[yaw_col], meas.speed)
             self.forces.drive_torque_Nm = torque
             d.ctrl[self.steer_act] = rack
             for _ in range(n_sub):
@@ -347,6 +351,8 @@ class Simulation:
             if progress is not None and self.t >= next_progress:
                 progress(self.t, cfg.duration_s)
                 next_progress += 1.0
+        S = {k: rows[:, COLUMNS[k]] for k in SCALAR_SIGNALS}
+        C = {k: rows[:, COLUMNS[k]] for k in CORNER_SIGNALS}
         signals = {"t": t_log, **S, **C, "qpos": qpos_log, "t_pose": t_pose}
         meta = {
             "corners": list(CORNERS),
@@ -360,35 +366,3 @@ class Simulation:
             "mujoco_version": mujoco.__version__,
         }
         return RunResult(signals=signals, meta=meta)
-
-    def _log(self, S, C, i, meas: Measurements, demand, z0) -> None:
-        d = self.data
-        f = self.forces
-        S["x"][i] = d.qpos[0]
-        S["speed"][i] = meas.speed
-        S["heave"][i] = d.qpos[2] - z0
-        S["heave_vel"][i] = meas.heave_vel
-        S["heave_acc"][i] = meas.heave_acc
-        S["pitch"][i] = meas.pitch
-        S["roll"][i] = meas.roll
-        S["yaw"][i] = self._yaw
-        S["pitch_rate"][i] = meas.pitch_rate
-        S["roll_rate"][i] = meas.roll_rate
-        S["yaw_rate"][i] = d.qvel[5]
-        S["pitch_acc"][i] = meas.pitch_acc
-        S["roll_acc"][i] = meas.roll_acc
-        S["lateral_acc"][i] = meas.lateral_acc
-        S["longitudinal_acc"][i] = meas.longitudinal_acc
-        S["drive_torque"][i] = f.drive_torque_Nm
-        S["loop_gap"][i] = self.loop_gap()
-        C["susp_defl"][i] = meas.susp_defl
-        C["tire_defl"][i] = meas.tire_defl
-        C["tire_load"][i] = f.normal_force
-        C["tire_fx"][i] = f.fx
-        C["tire_fy"][i] = f.fy
-        C["rocker_angle"][i] = meas.rocker_angle
-        C["torque_demand"][i] = demand
-        C["rocker_torque"][i] = meas.rocker_torque
-        C["damper_force"][i] = f.damper_force
-        C["strut_vel"][i] = d.sensordata[self._strut_idx]
-        C["road_height"][i] = f.contact[:, 2]
