@@ -1,0 +1,203 @@
+"""A rerun recording read back with rerun's own API (no viewer) holds the run."""
+
+from __future__ import annotations
+
+import subprocess
+from collections import defaultdict
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pytest
+from rerun.chunk import RrdReader
+
+from pals_mj import names
+from pals_mj.cli_view import viewer_binary
+from pals_mj.params import CORNERS
+from pals_mj.recording import (
+    TIMELINE,
+    body_entity,
+    geom_entity,
+    record_run,
+    signal_entity,
+    tendon_entity,
+)
+from pals_mj.scenario import Scenario
+from pals_mj.simulation import CORNER_SIGNALS, SCALAR_SIGNALS, Simulation
+
+POSE_RATE_HZ = 50.0
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    """A 1 s bump run (the bump starts under the front wheels at t ~ 1 s) and its recording."""
+    sc = Scenario(duration_s=1.0, bump_start_m=5.5)
+    sim = Simulation(sc.vehicle(), None, sc.sim_config(settle_s=0.5),
+                     heightfield=sc.heightfield())
+    result = sim.run()
+    path = tmp_path_factory.mktemp("rec") / "run.rrd"
+    record_run(result, path, model=sim.model, pose_rate_hz=POSE_RATE_HZ)
+    return result, sim.model, path
+
+
+@pytest.fixture(scope="module")
+def chunks(run):
+    """Non-static rows and static chunks by entity, read back with RrdReader."""
+    _, _, path = run
+    reader = RrdReader(path)
+    assert len(reader.recordings()) == 1
+    temporal: dict[str, list] = defaultdict(list)
+    static: dict[str, list] = defaultdict(list)
+    for c in reader.stream().to_chunks():
+        (static if c.is_static else temporal)[c.entity_path].append(c)
+    return temporal, static, reader
+
+
+def _column(chunk_list, component: str):
+    """(times_ns, values) of one component over an entity's chunks, sorted by sim time."""
+    times, values = [], []
+    for c in chunk_list:
+        rb = c.to_record_batch()
+        if component not in rb.schema.names:
+            continue
+        assert TIMELINE in rb.schema.names
+        times.extend(rb.column(TIMELINE).cast("int64").to_pylist())
+        values.extend(rb.column(component).to_pylist())
+    order = np.argsort(times, kind="stable")
+    return np.asarray(times)[order], [values[i] for i in order]
+
+
+def _static_value(chunk_list, component: str):
+    for c in chunk_list:
+        rb = c.to_record_batch()
+        if component in rb.schema.names:
+            return rb.column(component).to_pylist()[0]
+    raise AssertionError(f"no static {component}")
+
+
+def test_expected_entities_present(run, chunks):
+    _, model, _ = run
+    temporal, static, reader = chunks
+    entities = set(temporal) | set(static)
+    expected = {"/world", "/world/road", "/meta", body_entity(names.CHASSIS),
+                geom_entity(names.CHASSIS, "body_shell"), geom_entity(names.CHASSIS, "cabin")}
+    for c in CORNERS:
+        for part in ("lca", "uca", "upright", "rocker", "wheel"):
+            expected.add(body_entity(f"{c}_{part}"))
+        expected |= {geom_entity(f"{c}_wheel", f"{c}_tire"), geom_entity(f"{c}_wheel", f"{c}_rim"),
+                     geom_entity(f"{c}_upright", f"{c}_steer_arm"),
+                     geom_entity(f"{c}_rocker", f"{c}_rocker")}
+        expected |= {tendon_entity(f"{c}_{t}") for t in ("spring", "pushrod", "tierod")}
+    expected |= {signal_entity(k) for k in SCALAR_SIGNALS + CORNER_SIGNALS}
+    assert expected <= entities, sorted(expected - entities)
+    # Every non-world geom of the model is drawn.
+    n_shapes = sum(1 for e in static if e.startswith("/world/car/") and e.count("/") == 4
+                   and not e.startswith("/world/car/tendons/"))
+    assert n_shapes == sum(1 for g in range(model.ngeom) if model.geom_bodyid[g] != 0)
+    assert len(reader.blueprints()) == 1
+
+
+def test_only_the_sim_time_timeline(chunks):
+    temporal, _, _ = chunks
+    timelines = {t for lst in temporal.values() for c in lst for t in c.timeline_names}
+    assert timelines == {TIMELINE}  # no wall-clock log_time, no log_tick
+
+
+@pytest.mark.parametrize("name", SCALAR_SIGNALS)
+def test_scalar_signal_values_equal_simulation(run, chunks, name):
+    result, _, _ = run
+    temporal, _, _ = chunks
+    t_ns, vals = _column(temporal[signal_entity(name)], "Scalars:scalars")
+    t = result.signals["t"]
+    assert len(vals) == len(t) == 1001
+    np.testing.assert_array_equal(t_ns, np.round(t * 1e9).astype(np.int64))
+    np.testing.assert_array_equal(np.array(vals)[:, 0], result.signals[name])
+
+
+@pytest.mark.parametrize("name", CORNER_SIGNALS)
+def test_corner_signal_values_equal_simulation(run, chunks, name):
+    result, _, _ = run
+    temporal, static, _ = chunks
+    t_ns, vals = _column(temporal[signal_entity(name)], "Scalars:scalars")
+    assert len(vals) == len(result.signals["t"])
+    np.testing.assert_array_equal(np.array(vals), result.signals[name])
+    labels = _static_value(static[signal_entity(name)], "SeriesLines:names")
+    assert labels == [f"{name} {c}" for c in CORNERS]
+
+
+def test_chassis_pose_at_display_rate(run, chunks):
+    result, _, _ = run
+    temporal, _, _ = chunks
+    stride = round(1.0 / (POSE_RATE_HZ * result.meta["config"]["pose_dt_s"]))
+    q = result.signals["qpos"][::stride]
+    t_pose = result.signals["t_pose"][::stride]
+    ent = temporal[body_entity(names.CHASSIS)]
+    t_ns, trans = _column(ent, "Transform3D:translation")
+    _, quat = _column(ent, "Transform3D:quaternion")
+    assert len(trans) == len(q) == 51
+    np.testing.assert_array_equal(t_ns, np.round(t_pose * 1e9).astype(np.int64))
+    np.testing.assert_allclose(np.array(trans)[:, 0], q[:, 0:3], atol=1e-5)
+    # rerun is x, y, z, w; MuJoCo's free-joint quaternion is w, x, y, z.
+    np.testing.assert_allclose(np.array(quat)[:, 0], q[:, [4, 5, 6, 3]], atol=1e-6)
+    # The car moved 20 km/h * 1 s.
+    assert np.array(trans)[-1, 0, 0] - np.array(trans)[0, 0, 0] == pytest.approx(20 / 3.6,
+                                                                                  rel=0.01)
+
+
+def test_spring_strip_length_equals_mujoco_tendon_length(run, chunks):
+    """The drawn coil-over is the tendon MuJoCo simulates (independent: mj_fwdPosition)."""
+    result, model, _ = run
+    temporal, _, _ = chunks
+    stride = round(1.0 / (POSE_RATE_HZ * result.meta["config"]["pose_dt_s"]))
+    d = mujoco.MjData(model)
+    for c in ("FL", "RR"):
+        _, strips = _column(temporal[tendon_entity(f"{c}_spring")], "LineStrips3D:strips")
+        tid = model.tendon(f"{c}_spring").id
+        for k in (0, len(strips) // 2, len(strips) - 1):
+            d.qpos[:] = result.signals["qpos"][k * stride]
+            mujoco.mj_fwdPosition(model, d)
+            pts = np.array(strips[k][0])
+            drawn = np.sum(np.linalg.norm(np.diff(pts, axis=0), axis=1))
+            assert drawn == pytest.approx(d.ten_length[tid], abs=1e-5)
+
+
+def test_static_shapes_from_the_mjcf(run, chunks):
+    _, model, _ = run
+    _, static, _ = chunks
+    shell = static[geom_entity(names.CHASSIS, "body_shell")]
+    np.testing.assert_allclose(_static_value(shell, "Boxes3D:half_sizes")[0],
+                               model.geom("body_shell").size, rtol=1e-6)
+    # body_paint material rgba 0.12 0.35 0.72 -> packed RGBA u32.
+    r, g, b = (round(v * 255) for v in (0.12, 0.35, 0.72))
+    assert _static_value(shell, "Boxes3D:colors")[0] == (r << 24) | (g << 16) | (b << 8) | 255
+    tire = static[geom_entity("FL_wheel", "FL_tire")]
+    assert _static_value(tire, "Cylinders3D:radii")[0] == pytest.approx(
+        model.geom("FL_tire").size[0], rel=1e-6)
+    # The road mesh carries the 50 mm bump.
+    road = static["/world/road"]
+    z = np.array(_static_value(road, "Mesh3D:vertex_positions"))[:, 2]
+    assert z.max() == pytest.approx(0.05, abs=1e-3)
+    assert z.min() == pytest.approx(0.0, abs=1e-6)
+
+
+def test_same_run_gives_same_recording(run, tmp_path):
+    result, model, first = run
+    second = tmp_path / "again.rrd"
+    record_run(result, second, model=model, pose_rate_hz=POSE_RATE_HZ)
+    ids = [RrdReader(p).recordings()[0].recording_id for p in (first, second)]
+    assert ids[0] == ids[1]
+    exe = viewer_binary()
+    assert exe is not None
+    cmp = subprocess.run([exe, "rrd", "compare", str(first), str(second)],
+                         capture_output=True, text=True, timeout=60)
+    assert cmp.returncode == 0, cmp.stderr
+    verify = subprocess.run([exe, "rrd", "verify", str(Path(first))], capture_output=True,
+                            text=True, timeout=60)
+    assert verify.returncode == 0, verify.stderr
+
+
+def test_wrong_model_is_refused(run, tmp_path):
+    result, _, _ = run
+    other = mujoco.MjModel.from_xml_string("<mujoco><worldbody/></mujoco>")
+    with pytest.raises(ValueError, match="qpos"):
+        record_run(result, tmp_path / "x.rrd", model=other)
