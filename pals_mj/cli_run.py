@@ -26,6 +26,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--controller", default="passive", help="controller name (default passive)")
     p.add_argument("--out", default=DEFAULT_OUT, help=f"output folder (default {DEFAULT_OUT})")
     p.add_argument("--rerun", default=None, metavar="FILE.rrd", help="also write a rerun recording")
+    p.add_argument("--no-plot", action="store_true", help="do not write summary.png")
     p.add_argument("--quiet", action="store_true", help="no progress output")
 
 
@@ -79,6 +80,13 @@ def main(args: argparse.Namespace) -> int:
         return 3
     wall = time.perf_counter() - t0
     out = save_run(result, Path(args.out), scenario=dataclasses.asdict(sc))
+    if not args.no_plot:
+        from .plots import plot_run
+
+        title = (f"{sc.controller} on {sc.road}"
+                 f"{' ' + sc.road_class if sc.road == 'iso8608' else ''}, "
+                 f"{sc.speed_kmh:g} km/h, M_s = {sc.sprung_mass_kg:g} kg")
+        plot_run(result, out / "summary.png", title=title)
     if args.rerun:
         from .recording import record_run
 

@@ -13,7 +13,7 @@ def test_pals_run_writes_documented_outputs(tmp_path):
     out = tmp_path / "run"
     rc = main(["run", "--road", "bump", "--duration", "2.5", "--out", str(out), "--quiet"])
     assert rc == 0
-    for f in ("timeseries.npz", "timeseries.csv", "metrics.json", "run.json"):
+    for f in ("timeseries.npz", "timeseries.csv", "metrics.json", "run.json", "summary.png"):
         assert (out / f).stat().st_size > 0
     r = load_run(out)
     metrics = json.loads((out / "metrics.json").read_text())
