@@ -23,6 +23,7 @@ __all__ = [
     "CORNERS",
     "G",
     "ParameterError",
+    "check_range",
     "DamperCurve",
     "TireParams",
     "ActuatorParams",
@@ -49,7 +50,8 @@ class ParameterError(ValueError):
     """A parameter is outside its allowed range. The message names the field."""
 
 
-def _check(name: str, value: float, lo: float, hi: float, *, lo_open: bool = False) -> None:
+def check_range(name: str, value: float, lo: float, hi: float, *, lo_open: bool = False) -> None:
+    """Raise :class:`ParameterError` naming ``name`` unless ``lo <= value <= hi``."""
     ok = (value > lo if lo_open else value >= lo) and value <= hi
     if not (isinstance(value, (int, float)) and math.isfinite(value) and ok):
         lb = "(" if lo_open else "["
@@ -82,14 +84,14 @@ class DamperCurve:
     """Knee velocity (m/s at the strut)."""
 
     def __post_init__(self) -> None:
-        _check("c_low_Ns_per_m", self.c_low_Ns_per_m, 0.0, 1e6)
-        _check("c_high_Ns_per_m", self.c_high_Ns_per_m, 0.0, 1e6)
-        _check("v_knee_m_per_s", self.v_knee_m_per_s, 0.0, 5.0, lo_open=True)
+        check_range("c_low_Ns_per_m", self.c_low_Ns_per_m, 0.0, 1e6)
+        check_range("c_high_Ns_per_m", self.c_high_Ns_per_m, 0.0, 1e6)
+        check_range("v_knee_m_per_s", self.v_knee_m_per_s, 0.0, 5.0, lo_open=True)
 
     @classmethod
     def from_nominal(cls, c_nominal: float, spread: float = 0.3, v_knee: float = 0.10):
         """Curve whose slopes are ``(1 +- spread) * c_nominal`` (secant = nominal)."""
-        _check("spread", spread, 0.0, 0.95)
+        check_range("spread", spread, 0.0, 0.95)
         return cls(
             c_low_Ns_per_m=(1 + spread) * c_nominal,
             c_high_Ns_per_m=(1 - spread) * c_nominal,
@@ -142,19 +144,21 @@ class TireParams:
     """Damping of the tread deflection at stand-still (Pacejka 7.2.2), N s/m."""
 
     def __post_init__(self) -> None:
-        _check("unloaded_radius_m", self.unloaded_radius_m, 0.15, 0.8)
-        _check("width_m", self.width_m, 0.1, 0.6)
-        _check("stiffness_N_per_m", self.stiffness_N_per_m, 1e4, 5e6)
-        _check("damping_Ns_per_m", self.damping_Ns_per_m, 0.0, 1e5)
-        _check("mu", self.mu, 0.05, 2.0)
-        _check("cornering_stiffness_per_load", self.cornering_stiffness_per_load, 1.0, 50.0)
-        _check("longitudinal_stiffness_per_load", self.longitudinal_stiffness_per_load, 1.0, 60.0)
-        _check("shape_lateral", self.shape_lateral, 0.5, 2.0)
-        _check("shape_longitudinal", self.shape_longitudinal, 0.5, 2.0)
-        _check("curvature", self.curvature, -5.0, 1.0)
-        _check("relaxation_length_lat_m", self.relaxation_length_lat_m, 0.01, 3.0)
-        _check("relaxation_length_long_m", self.relaxation_length_long_m, 0.01, 3.0)
-        _check("low_speed_damping_Ns_per_m", self.low_speed_damping_Ns_per_m, 0.0, 1e6)
+        check_range("unloaded_radius_m", self.unloaded_radius_m, 0.15, 0.8)
+        check_range("width_m", self.width_m, 0.1, 0.6)
+        check_range("stiffness_N_per_m", self.stiffness_N_per_m, 1e4, 5e6)
+        check_range("damping_Ns_per_m", self.damping_Ns_per_m, 0.0, 1e5)
+        check_range("mu", self.mu, 0.05, 2.0)
+        check_range("cornering_stiffness_per_load", self.cornering_stiffness_per_load, 1.0, 50.0)
+        check_range(
+            "longitudinal_stiffness_per_load", self.longitudinal_stiffness_per_load, 1.0, 60.0
+        )
+        check_range("shape_lateral", self.shape_lateral, 0.5, 2.0)
+        check_range("shape_longitudinal", self.shape_longitudinal, 0.5, 2.0)
+        check_range("curvature", self.curvature, -5.0, 1.0)
+        check_range("relaxation_length_lat_m", self.relaxation_length_lat_m, 0.01, 3.0)
+        check_range("relaxation_length_long_m", self.relaxation_length_long_m, 0.01, 3.0)
+        check_range("low_speed_damping_Ns_per_m", self.low_speed_damping_Ns_per_m, 0.0, 1e6)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -176,12 +180,12 @@ class ActuatorParams:
     """Closed q-axis current loop as a first-order torque lag (draft of the paper)."""
 
     def __post_init__(self) -> None:
-        _check("mass_kg", self.mass_kg, 0.0, 100.0)
-        _check("gear_ratio", self.gear_ratio, 1.0, 500.0)
-        _check("continuous_torque_Nm", self.continuous_torque_Nm, 0.0, 5000.0, lo_open=True)
-        _check("peak_torque_Nm", self.peak_torque_Nm, self.continuous_torque_Nm, 10000.0)
-        _check("rotor_inertia_kgm2", self.rotor_inertia_kgm2, 0.0, 1e-2)
-        _check("torque_bandwidth_Hz", self.torque_bandwidth_Hz, 0.1, 1000.0)
+        check_range("mass_kg", self.mass_kg, 0.0, 100.0)
+        check_range("gear_ratio", self.gear_ratio, 1.0, 500.0)
+        check_range("continuous_torque_Nm", self.continuous_torque_Nm, 0.0, 5000.0, lo_open=True)
+        check_range("peak_torque_Nm", self.peak_torque_Nm, self.continuous_torque_Nm, 10000.0)
+        check_range("rotor_inertia_kgm2", self.rotor_inertia_kgm2, 0.0, 1e-2)
+        check_range("torque_bandwidth_Hz", self.torque_bandwidth_Hz, 0.1, 1000.0)
 
     @property
     def reflected_inertia_kgm2(self) -> float:
@@ -309,14 +313,14 @@ class AxleParams:
     def __post_init__(self) -> None:
         if self.name not in ("front", "rear"):
             raise ParameterError(f"name = {self.name!r} must be 'front' or 'rear'")
-        _check("track_m", self.track_m, 0.8, 2.5)
-        _check("cg_to_axle_m", self.cg_to_axle_m, 0.3, 3.0)
-        _check("spring_rate_N_per_m", self.spring_rate_N_per_m, 1e3, 2e6)
-        _check("installation_ratio", self.installation_ratio, 0.1, 1.5)
+        check_range("track_m", self.track_m, 0.8, 2.5)
+        check_range("cg_to_axle_m", self.cg_to_axle_m, 0.3, 3.0)
+        check_range("spring_rate_N_per_m", self.spring_rate_N_per_m, 1e3, 2e6)
+        check_range("installation_ratio", self.installation_ratio, 0.1, 1.5)
         for n in ("wheel_mass_kg", "upright_mass_kg", "lca_mass_kg", "uca_mass_kg"):
-            _check(n, getattr(self, n), 0.1, 500.0)
-        _check("rocker_mass_kg", self.rocker_mass_kg, 0.01, 50.0)
-        _check("bump_stop_travel_m", self.bump_stop_travel_m, 0.02, 0.3)
+            check_range(n, getattr(self, n), 0.1, 500.0)
+        check_range("rocker_mass_kg", self.rocker_mass_kg, 0.01, 50.0)
+        check_range("bump_stop_travel_m", self.bump_stop_travel_m, 0.02, 0.3)
         if abs(self.hardpoints.wheel_center[1] - self.track_m / 2) > 1e-9:
             raise ParameterError(
                 f"hardpoints.wheel_center y = {self.hardpoints.wheel_center[1]} must equal "
@@ -400,18 +404,18 @@ class VehicleParams:
     """Allowed M_s / M_nom (eq. 7 of the paper)."""
 
     def __post_init__(self) -> None:
-        _check("sprung_mass_nominal_kg", self.sprung_mass_nominal_kg, 100.0, 20000.0)
+        check_range("sprung_mass_nominal_kg", self.sprung_mass_nominal_kg, 100.0, 20000.0)
         lo, hi = self.payload_mass_range
-        _check(
+        check_range(
             "sprung_mass_kg",
             self.sprung_mass_kg,
             round(lo * self.sprung_mass_nominal_kg, 6),
             round(hi * self.sprung_mass_nominal_kg, 6),
         )
-        _check("cg_height_m", self.cg_height_m, 0.3, 1.5)
+        check_range("cg_height_m", self.cg_height_m, 0.3, 1.5)
         for n in ("roll_inertia_kgm2", "pitch_inertia_kgm2", "yaw_inertia_kgm2"):
-            _check(n, getattr(self, n), 10.0, 1e5)
-        _check("steering_ratio", self.steering_ratio, 1.0, 40.0)
+            check_range(n, getattr(self, n), 10.0, 1e5)
+        check_range("steering_ratio", self.steering_ratio, 1.0, 40.0)
         if self.front.name != "front" or self.rear.name != "rear":
             raise ParameterError("front/rear axles must be named 'front' and 'rear'")
 

@@ -3,10 +3,9 @@
 from __future__ import annotations
 
 import dataclasses
-import math
 from dataclasses import dataclass
 
-from .params import ISO_ROAD_CLASSES, ParameterError, VehicleParams
+from .params import ISO_ROAD_CLASSES, ParameterError, VehicleParams, check_range
 from .simulation import SimConfig
 
 __all__ = ["Scenario", "ROAD_KINDS"]
@@ -46,9 +45,7 @@ class Scenario:
             )
 
         def check(name, lo, hi):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and lo <= v <= hi):
-                raise ParameterError(f"{name} = {v!r} is outside the allowed range [{lo}, {hi}]")
+            check_range(name, getattr(self, name), lo, hi)
 
         check("bump_height_m", 0.0, 0.3)
         check("bump_length_m", 0.1, 20.0)

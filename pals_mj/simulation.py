@@ -25,7 +25,7 @@ from .forces import FlatSurface, ForceElements, ForceOptions, RoadSurface
 from .interface import Controller, Measurements
 from .kinematics import CornerKinematics
 from .model import load_model
-from .params import CORNERS, ParameterError, VehicleParams
+from .params import CORNERS, ParameterError, VehicleParams, check_range
 from .sensing import COLUMNS, CORNER_SIGNALS, N_COLUMNS, SCALAR_SIGNALS, sense
 
 __all__ = [
@@ -67,10 +67,7 @@ class SimConfig:
     """Divergence bound on |qvel| (m/s or rad/s; wheel spin excluded)."""
 
     def __post_init__(self) -> None:
-        def check(name, v, lo, hi):
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and lo <= v <= hi):
-                raise ParameterError(f"{name} = {v!r} is outside the allowed range [{lo}, {hi}]")
-
+        check = check_range
         check("duration_s", self.duration_s, 1e-3, 36000.0)
         check("speed_kmh", self.speed_kmh, 0.0, 250.0)
         check("physics_dt_s", self.physics_dt_s, 1e-5, 5e-3)
