@@ -57,7 +57,6 @@ from typing import Literal
 
 import control
 import numpy as np
-import scipy.optimize
 import slycot
 
 __all__ = [
@@ -251,6 +250,51 @@ def _upper_objective(M: np.ndarray, lay: _Layout, xf: np.ndarray) -> tuple[float
     return float(np.log(s[0])), grad[lay.free]
 
 
+def _bfgs(fg, x: np.ndarray, maxiter: int, ftol: float = 1e-9) -> tuple[np.ndarray, float]:
+    """Lean BFGS with Armijo backtracking (the objective is cheap; scipy's
+    bookkeeping cost 3x the SVD). Stops when two successive steps lower
+    ``f = log σ̄`` by less than ``ftol`` (a relative change of μ)."""
+    f, g = fg(x)
+    n = x.size
+    hinv = np.eye(n)
+    small = 0
+    for k in range(maxiter):
+        p = -hinv @ g
+        slope = float(g @ p)
+        if slope >= 0.0:
+            hinv = np.eye(n)
+            p = -g
+            slope = -float(g @ g)
+        if slope > -1e-16:
+            break
+        t = 1.0
+        while True:
+            xn = x + t * p
+            fn, gn = fg(xn)
+            if fn <= f + 1e-4 * t * slope:
+                break
+            t *= 0.5
+            if t < 1e-10:
+                return x, f
+        sv, yv = xn - x, gn - g
+        sy = float(sv @ yv)
+        if sy > 1e-14:
+            if k == 0:
+                hinv = np.eye(n) * (sy / float(yv @ yv))
+            rho = 1.0 / sy
+            hy = hinv @ yv
+            hinv = (
+                hinv
+                - rho * (np.outer(sv, hy) + np.outer(hy, sv))
+                + (rho * rho * float(yv @ hy) + rho) * np.outer(sv, sv)
+            )
+        small = small + 1 if f - fn < ftol else 0
+        x, f, g = xn, fn, gn
+        if small >= 2:
+            break
+    return x, f
+
+
 def mu_upper_dscale(
     M: np.ndarray,
     blocks: Sequence[Block],
@@ -298,16 +342,9 @@ def mu_upper_dscale(
         x -= x[lay.fixed]
     if lay.n_scales == 1:
         return float(np.linalg.norm(M, 2)), np.zeros(1)
-    res = scipy.optimize.minimize(
-        lambda xf: _upper_objective(M, lay, xf),
-        x[lay.free],
-        jac=True,
-        method="BFGS",
-        options={"maxiter": maxiter, "gtol": 1e-9},
-    )
-    best = res.x if res.fun <= _upper_objective(M, lay, x[lay.free])[0] else x[lay.free]
+    xf, _ = _bfgs(lambda z: _upper_objective(M, lay, z), x[lay.free], maxiter)
     xo = np.zeros(lay.n_scales)
-    xo[lay.free] = best
+    xo[lay.free] = xf
     mu = float(np.linalg.norm(_scaled(M, lay, xo), 2))
     return mu, xo
 
@@ -797,9 +834,10 @@ def mu_analysis(
             blocks=lay.blocks,
         )
     up = np.empty(nw)
-    xm = None
     for i in range(nw):
-        up[i], _, _, xm = mu_upper_mixed(H[i], lay.blocks, x=xm)
+        # No warm start: AB13MD was seen to loop without end when started from
+        # the previous frequency's solution on the PALS closed loop.
+        up[i] = mu_upper_mixed(H[i], lay.blocks)[0]
         # AB13MD can stall; the complex bound is a valid mixed bound as well.
         up[i] = min(up[i], cup[i])
         if lower:
