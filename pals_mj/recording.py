@@ -413,7 +413,7 @@ def _log_poses(rec: rr.RecordingStream, s: Mapping[str, np.ndarray], m: mujoco.M
         rec.send_columns(
             entity,
             indexes=[times],
-            columns=rr.LineStrips3D.columns(strips=list(strips[j])),
+            columns=rr.LineStrips3D.columns(strips=strips[j]),  # (n, k, 3): numpy fast path
         )
 
 

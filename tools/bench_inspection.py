@@ -1,0 +1,174 @@
+"""Benchmark of the inspection tools: rerun logging overhead and offscreen render speed.
+
+Usage::
+
+    python tools/bench_inspection.py [--out docs/bench_inspection.md] [--repeat 3]
+
+Measures, on this machine:
+
+* the wall time of :func:`pals_mj.recording.record_run` as a fraction of the
+  wall time of the simulation it records (``Simulation.run``), for a 5 s bump run
+  at 20 km/h and a 10 s ISO 8608 class C run at 100 km/h (the goal: <= 10 %);
+* frames per second of :func:`pals_mj.render.render_run` at 640x480 with the
+  ``fast`` and ``pretty`` presets, end to end (replay, render, overlay and H.264
+  encoding; the goal: >= 30 fps with ``fast``).
+
+The best of ``--repeat`` runs is reported (the least disturbed by other load).
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import argparse  # noqa: E402
+import dataclasses  # noqa: E402
+import platform  # noqa: E402
+import tempfile  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import mujoco  # noqa: E402
+
+from pals_mj.output import save_run  # noqa: E402
+from pals_mj.scenario import Scenario  # noqa: E402
+from pals_mj.simulation import Simulation  # noqa: E402
+
+
+def _cpu() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown CPU"
+
+
+def _gl_renderer() -> str:
+    from pals_mj import render
+
+    m = mujoco.MjModel.from_xml_string("<mujoco><worldbody/></mujoco>")
+    r = render.open_renderer(m, 64, 48)
+    try:
+        from OpenGL import GL
+
+        return GL.glGetString(GL.GL_RENDERER).decode()
+    except Exception:  # pragma: no cover - informative only
+        return "unknown"
+    finally:
+        r.close()
+
+
+def bench_logging(sc: Scenario, repeat: int, tmp: Path) -> dict:
+    """Simulation wall time and record_run wall time (best of ``repeat``)."""
+    import rerun  # noqa: F401  (the import is a one-off cost, measured apart)
+
+    from pals_mj.recording import record_run
+
+    sim_s, rec_s = [], []
+    for k in range(repeat):
+        sim = Simulation(sc.vehicle(), None, sc.sim_config(), heightfield=sc.heightfield())
+        t0 = time.perf_counter()
+        result = sim.run()
+        sim_s.append(time.perf_counter() - t0)
+        path = tmp / f"{sc.road}_{k}.rrd"
+        t0 = time.perf_counter()
+        record_run(result, path, model=sim.model)
+        rec_s.append(time.perf_counter() - t0)
+    size = path.stat().st_size
+    return dict(sim_s=min(sim_s), rec_s=min(rec_s), rrd_MiB=size / 2**20,
+                n_log=len(result.signals["t"]), n_signals=len(result.signals) - 3,
+                result=result, model=sim.model)
+
+
+def bench_render(run_dir: Path, preset: str, repeat: int, tmp: Path) -> dict:
+    from pals_mj.render import render_run
+
+    best = None
+    for k in range(repeat):
+        info = render_run(run_dir, tmp / f"{preset}_{k}.mp4", width=640, height=480, fps=30.0,
+                          preset=preset)
+        if best is None or info.wall_s < best.wall_s:
+            best = info
+    return dict(frames=best.frames, wall_s=best.wall_s, fps=best.render_fps)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", default="docs/bench_inspection.md")
+    ap.add_argument("--repeat", type=int, default=3)
+    args = ap.parse_args(argv)
+    t_import = time.perf_counter()
+    import rerun
+
+    t_import = time.perf_counter() - t_import
+    cases = [
+        ("bump 0.05 x 2 m, 20 km/h, 5 s", Scenario(road="bump", speed_kmh=20.0, duration_s=5.0)),
+        ("ISO 8608 C, 100 km/h, 10 s", Scenario(road="iso8608", road_class="C",
+                                                speed_kmh=100.0, duration_s=10.0)),
+    ]
+    rows_log = []
+    with tempfile.TemporaryDirectory() as d:
+        tmp = Path(d)
+        bump_dir = None
+        for label, sc in cases:
+            r = bench_logging(sc, args.repeat, tmp)
+            rows_log.append((label, r))
+            print(f"{label}: sim {r['sim_s']:.2f} s, record {r['rec_s']:.3f} s "
+                  f"({100 * r['rec_s'] / r['sim_s']:.1f} %), {r['rrd_MiB']:.1f} MiB")
+            if sc.road == "bump":
+                bump_dir = save_run(r["result"], tmp / "bump_run", scenario=dataclasses.asdict(sc))
+        rows_render = []
+        for preset in ("fast", "pretty"):
+            r = bench_render(bump_dir, preset, args.repeat if preset == "fast" else 1, tmp)
+            rows_render.append((preset, r))
+            print(f"render {preset}: {r['frames']} frames in {r['wall_s']:.2f} s = "
+                  f"{r['fps']:.1f} fps")
+        gl = _gl_renderer()
+    lines = [
+        "# Inspection benchmarks (issue 5)",
+        "",
+        f"Machine: {_cpu()}, {os.cpu_count()} cores; GL renderer: {gl}; mujoco "
+        f"{mujoco.__version__}, rerun-sdk {rerun.__version__}. Best of {args.repeat} runs "
+        "(pretty: 1). Produced by `python tools/bench_inspection.py`.",
+        "",
+        "## Rerun logging overhead (goal <= 10 % of the simulation time)",
+        "",
+        "`record_run` wall time (static shapes, 50 Hz body poses and tendons via "
+        "`mj_kinematics` replay, every signal at 1 kHz in columns, blueprint, file write) "
+        "against `Simulation.run` wall time of the same run. The one-off `import rerun` "
+        f"({t_import:.2f} s) is not included.",
+        "",
+        "| run | log samples x signals | simulation (s) | recording (s) | overhead | .rrd |",
+        "| --- | --- | --- | --- | --- | --- |",
+    ]
+    for label, r in rows_log:
+        lines.append(
+            f"| {label} | {r['n_log']} x {r['n_signals']} | {r['sim_s']:.2f} | "
+            f"{r['rec_s']:.3f} | {100 * r['rec_s'] / r['sim_s']:.1f} % | "
+            f"{r['rrd_MiB']:.1f} MiB |")
+    lines += [
+        "",
+        "## Offscreen rendering at 640x480, 30 fps video (goal >= 30 frames/s with `fast`)",
+        "",
+        "End to end `render_run` on the 5 s bump run: renderer start, pose replay, "
+        "`mujoco.Renderer` (EGL), overlay text and H.264 encoding by ffmpeg on the same "
+        "cores (scene-model compile excluded).",
+        "",
+        "| preset | frames | wall (s) | frames/s | real-time factor at 30 fps |",
+        "| --- | --- | --- | --- | --- |",
+    ]
+    for preset, r in rows_render:
+        lines.append(f"| {preset} | {r['frames']} | {r['wall_s']:.2f} | {r['fps']:.1f} | "
+                     f"{r['fps'] / 30.0:.2f}x |")
+    lines.append("")
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    Path(args.out).write_text("\n".join(lines))
+    print(f"-> {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
