@@ -234,20 +234,28 @@ def _osborne(M: np.ndarray, lay: _Layout, x: np.ndarray, sweeps: int = 8) -> np.
             if r > 0.0 and c > 0.0:
                 x[k] += 0.25 * np.log(c / r)
         x -= x[lay.fixed]
-    return np.clip(x, -50.0, 50.0)
+    return np.clip(x, -_LOGD_MAX, _LOGD_MAX)
 
 
 def _upper_objective(M: np.ndarray, lay: _Layout, xf: np.ndarray) -> tuple[float, np.ndarray]:
     x = np.zeros(lay.n_scales)
     x[lay.free] = xf
     Mh = _scaled(M, lay, x)
-    U, s, Vh = np.linalg.svd(Mh)
+    if not np.all(np.isfinite(Mh)):
+        return np.inf, np.zeros_like(xf)
+    try:
+        U, s, Vh = np.linalg.svd(Mh)
+    except np.linalg.LinAlgError:
+        return np.inf, np.zeros_like(xf)
     u = U[:, 0]
     v = Vh[0].conj()
     if s[0] <= 0.0:
         return -700.0, np.zeros_like(xf)
     grad = lay.er @ (np.abs(u) ** 2) - lay.ec @ (np.abs(v) ** 2)
     return float(np.log(s[0])), grad[lay.free]
+
+
+_LOGD_MAX = 30.0
 
 
 def _bfgs(fg, x: np.ndarray, maxiter: int, ftol: float = 1e-9) -> tuple[np.ndarray, float]:
@@ -267,11 +275,14 @@ def _bfgs(fg, x: np.ndarray, maxiter: int, ftol: float = 1e-9) -> tuple[np.ndarr
             slope = -float(g @ g)
         if slope > -1e-16:
             break
-        t = 1.0
+        # Cap the step (log-D units) and the box: where the infimum is only
+        # approached as a scale goes to 0 or infinity (decoupled blocks), the
+        # iterate must not overflow.
+        t = min(1.0, 4.0 / max(float(np.max(np.abs(p))), 1e-300))
         while True:
-            xn = x + t * p
+            xn = np.clip(x + t * p, -_LOGD_MAX, _LOGD_MAX)
             fn, gn = fg(xn)
-            if fn <= f + 1e-4 * t * slope:
+            if np.isfinite(fn) and fn <= f + 1e-4 * t * slope:
                 break
             t *= 0.5
             if t < 1e-10:
