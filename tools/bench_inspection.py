@@ -83,6 +83,24 @@ def bench_logging(sc: Scenario, repeat: int, tmp: Path) -> dict:
                 result=result, model=sim.model)
 
 
+def bench_cli(repeat: int, tmp: Path) -> tuple[float, float]:
+    """Wall time of `pals run` (10 s ISO C) without and with --rerun, best of ``repeat``."""
+    import subprocess
+    import sys
+
+    base = [sys.executable, "-m", "pals_mj.cli", "run", "--road", "iso8608", "--duration", "10",
+            "--quiet", "--out", str(tmp / "cli")]
+    best = []
+    for extra in ([], ["--rerun", str(tmp / "cli.rrd")]):
+        walls = []
+        for _ in range(repeat):
+            t0 = time.perf_counter()
+            subprocess.run(base + extra, check=True, capture_output=True)
+            walls.append(time.perf_counter() - t0)
+        best.append(min(walls))
+    return best[0], best[1]
+
+
 def bench_render(run_dir: Path, preset: str, repeat: int, tmp: Path) -> dict:
     from pals_mj.render import render_run
 
@@ -120,6 +138,8 @@ def main(argv: list[str] | None = None) -> int:
                   f"({100 * r['rec_s'] / r['sim_s']:.1f} %), {r['rrd_MiB']:.1f} MiB")
             if sc.road == "bump":
                 bump_dir = save_run(r["result"], tmp / "bump_run", scenario=dataclasses.asdict(sc))
+        cli_plain, cli_rerun = bench_cli(args.repeat, tmp)
+        print(f"pals run 10 s ISO: {cli_plain:.2f} s, with --rerun {cli_rerun:.2f} s")
         rows_render = []
         for preset in ("fast", "pretty"):
             r = bench_render(bump_dir, preset, args.repeat if preset == "fast" else 1, tmp)
@@ -132,7 +152,8 @@ def main(argv: list[str] | None = None) -> int:
         "",
         f"Machine: {_cpu()}, {os.cpu_count()} cores; GL renderer: {gl}; mujoco "
         f"{mujoco.__version__}, rerun-sdk {rerun.__version__}. Best of {args.repeat} runs "
-        "(pretty: 1). Produced by `python tools/bench_inspection.py`.",
+        "(pretty: 1). Produced by `python tools/bench_inspection.py`. The machine is shared "
+        "(2 cores, other jobs running), so repeated runs scatter by 20-50 %.",
         "",
         "## Rerun logging overhead (goal <= 10 % of the simulation time)",
         "",
@@ -149,6 +170,13 @@ def main(argv: list[str] | None = None) -> int:
             f"| {label} | {r['n_log']} x {r['n_signals']} | {r['sim_s']:.2f} | "
             f"{r['rec_s']:.3f} | {100 * r['rec_s'] / r['sim_s']:.1f} % | "
             f"{r['rrd_MiB']:.1f} MiB |")
+    lines += [
+        "",
+        f"End to end, `pals run --road iso8608 --duration 10` (process start, imports, model "
+        f"build, settling, simulation, output files) took {cli_plain:.2f} s, and "
+        f"{cli_rerun:.2f} s with `--rerun FILE.rrd`: "
+        f"+{100 * (cli_rerun - cli_plain) / cli_plain:.0f} % (this includes `import rerun`).",
+    ]
     lines += [
         "",
         "## Offscreen rendering at 640x480, 30 fps video (goal >= 30 frames/s with `fast`)",
