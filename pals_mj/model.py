@@ -19,7 +19,7 @@ from . import names
 from .mjcf import build_mjcf
 from .params import VehicleParams
 
-__all__ = ["asset_path", "car_spec", "load_model", "apply_payload"]
+__all__ = ["asset_path", "car_spec", "scene_spec", "load_model", "apply_payload"]
 
 
 def asset_path(name: str) -> Path:
@@ -61,10 +61,11 @@ def add_flat_ground(spec: mujoco.MjSpec) -> None:
     light.dir = [0.2, 0.3, -1.0]
 
 
-def load_model(vp: VehicleParams | None = None, heightfield=None) -> mujoco.MjModel:
-    """Compile the car at ``vp``'s payload on flat ground or on a road heightfield.
+def scene_spec(vp: VehicleParams | None = None, heightfield=None) -> mujoco.MjSpec:
+    """MjSpec of the car at ``vp``'s payload on flat ground or on a road heightfield.
 
     ``heightfield`` is a :class:`pals_mj.roads.Heightfield` (pure data) or None.
+    Renderers add visual-only elements to this spec before compiling.
     """
     vp = vp or VehicleParams()
     spec = car_spec(vp)
@@ -79,4 +80,9 @@ def load_model(vp: VehicleParams | None = None, heightfield=None) -> mujoco.MjMo
         light.name = "sun"
         light.pos = [0.0, 0.0, 30.0]
         light.dir = [0.2, 0.3, -1.0]
-    return spec.compile()
+    return spec
+
+
+def load_model(vp: VehicleParams | None = None, heightfield=None) -> mujoco.MjModel:
+    """Compile :func:`scene_spec` (the exact model a simulation runs)."""
+    return scene_spec(vp, heightfield).compile()

@@ -198,9 +198,9 @@ def scene_model(run: RunResult, preset: str | Preset = "fast", *, width: int = 6
                 height: int = 480) -> mujoco.MjModel:
     """The model a run used, dressed for rendering (lights, road texture, sky).
 
-    Built the way :func:`pals_mj.model.load_model` builds it (same car at the
-    run's payload, same road from the run's scenario) plus visual-only elements,
-    so the saved ``qpos`` replays exactly.
+    The spec :func:`pals_mj.model.load_model` compiles (same car at the run's
+    payload, same road from the run's scenario) plus visual-only elements, so
+    the saved ``qpos`` replays exactly.
 
     Parameters
     ----------
@@ -215,19 +215,11 @@ def scene_model(run: RunResult, preset: str | Preset = "fast", *, width: int = 6
     -------
     mujoco.MjModel
     """
-    from .model import add_flat_ground, apply_payload, car_spec
-    from .terrain import add_heightfield
+    from .model import scene_spec
 
     p = _preset(preset)
     sc = _scenario(run)
-    vp = sc.vehicle()
-    spec = car_spec(vp)
-    apply_payload(spec, vp)
-    hf = sc.heightfield()
-    if hf is None:
-        add_flat_ground(spec)
-    else:
-        add_heightfield(spec, hf)
+    spec = scene_spec(sc.vehicle(), sc.heightfield())
     _dress(spec, p, width, height)
     return spec.compile()
 
