@@ -1,0 +1,129 @@
+"""D-K iteration: D fits, scaled plant, and μ-synthesis on the PALS plant.
+
+The PALS test runs on a coarser μ grid (60 points, 1e-4 … 1e3 rad/s) than
+the benchmark (160 points) to stay within the test-time budget.
+"""
+
+from __future__ import annotations
+
+import control as ct
+import dkpy
+import numpy as np
+import pytest
+
+from pals_mj.controllers.dk import (
+    blocks_from_structure,
+    dk_iteration,
+    fit_dscale,
+    reduce_controller,
+    scale_plant,
+)
+from pals_mj.controllers.hinf import hinf_synthesis, lower_lft
+from pals_mj.controllers.mu import Block, default_omega, frequency_response, mu_analysis
+from pals_mj.controllers.plant import generalized_plant
+from pals_mj.linear_equivalent import linear_equivalent
+
+
+def test_fit_recovers_first_order_magnitude():
+    om = default_omega(80, 1e-3, 1e3)
+    d = 3.0 * np.abs((1j * om + 1.0) / (1j * om + 10.0))
+    f = fit_dscale(om, d, 1)
+    np.testing.assert_allclose(f.magnitude(om), d, rtol=1e-6)
+    assert f.order == 1 and np.all(f.poles > 0) and np.all(f.zeros > 0)
+    # The realization and its inverse are stable and exact.
+    w, wi = f.ss(), f.ss(inverse=True)
+    assert np.all(np.linalg.eigvals(w.A).real < 0) and np.all(np.linalg.eigvals(wi.A).real < 0)
+    np.testing.assert_allclose(np.abs(frequency_response(w, om)[:, 0, 0]), d, rtol=1e-6)
+    prod = frequency_response(w, om)[:, 0, 0] * frequency_response(wi, om)[:, 0, 0]
+    np.testing.assert_allclose(prod, 1.0, rtol=1e-10)
+    # Order 0: the weighted geometric mean.
+    f0 = fit_dscale(om, d, 0)
+    assert f0.gain == pytest.approx(np.exp(np.mean(np.log(d))), rel=1e-12)
+
+
+def test_fit_rejects_bad_input():
+    om = default_omega(10)
+    with pytest.raises(ValueError, match="d must have the shape of omega"):
+        fit_dscale(om, np.ones(9), 1)
+    with pytest.raises(ValueError, match="positive"):
+        fit_dscale(om, -np.ones(10), 1)
+
+
+def test_scale_plant_matches_frequency_scaling():
+    rng = np.random.default_rng(0)
+    P = ct.rss(5, 2 + 2 + 1, 2 + 2 + 1)  # Delta (1 + 1), perf 2x2, one y / one u
+    P = ct.ss(P.A, P.B, P.C, P.D + 0.1 * rng.standard_normal((5, 5)))
+    blocks = [Block.complex(), Block.complex(), Block.full(2, 2)]
+    om = default_omega(30, 1e-2, 1e2)
+    f = fit_dscale(om, 2.0 * np.abs((1j * om + 0.5) / (1j * om + 5.0)), 1)
+    Pd = scale_plant(P, blocks, [f, None, None], 1, 1)
+    H, Hd = frequency_response(P, om), frequency_response(Pd, om)
+    w = f.response(om)
+    expect = H.copy()
+    expect[:, 0, :] *= w[:, None]
+    expect[:, :, 0] /= w[:, None]
+    np.testing.assert_allclose(Hd, expect, rtol=1e-8, atol=1e-10)
+    with pytest.raises(ValueError, match="fits must hold 3 entries"):
+        scale_plant(P, blocks, [f], 1, 1)
+
+
+def test_dk_on_dkpy_example_with_pluggable_hinf_step():
+    # dkpy's S&P (2006, Table 8.1) plant; the K-step is python-control's
+    # hinfsyn (SLICOT SB10AD), passed in as a callable.
+    eg = dkpy.example_skogestad2006_p325()
+
+    def step(P, nmeas, ncon):
+        K, _cl, gam, _rc = ct.hinfsyn(P, nmeas, ncon)
+        return K, float(gam)
+
+    blocks = [Block.complex(), Block.complex(), Block.full(2, 2)]
+    res = dk_iteration(
+        eg["P"],
+        blocks,
+        eg["n_y"],
+        eg["n_u"],
+        default_omega(61, 1e-3, 1e3),
+        hinf_step=step,
+        max_iter=4,
+        max_d_order=4,
+    )
+    mus = [r.mu_peak for r in res.iterations]
+    assert all(r.stable for r in res.iterations)
+    assert res.mu.peak < mus[0]
+    assert res.mu.peak == min(mus)
+    for r in res.iterations:
+        assert r.mu_lower_peak <= r.mu_peak * (1 + 1e-9)
+        # mu <= sigma(D_fit N D_fit^-1) <= gamma holds exactly; numerically the
+        # two realizations (F_l(P_D, K) vs. D F_l(P, K) D^-1) differ by 1.4e-4
+        # relative at 1e-3 rad/s here (the 1e-5 rad/s integrator of Wp), hence 1e-3.
+        assert r.mu_peak <= r.gamma * (1 + 1e-3)
+
+
+@pytest.fixture(scope="module")
+def pals():
+    lep = linear_equivalent()
+    Pu, st = generalized_plant(lep, uncertain=True)
+    Pn, stn = generalized_plant(lep)
+    return Pu, st, Pn, stn
+
+
+def test_dk_beats_hinf_on_pals_plant_and_reduction_keeps_it(pals):
+    Pu, st, Pn, stn = pals
+    blocks = blocks_from_structure(st)
+    assert [b.kind for b in blocks] == ["real", "real", "real", "full"]
+    om = default_omega(60)
+    # PALS-H-inf: synthesized on the nominal plant, analysed on the uncertain one.
+    Kh, _cl, _g, _rep = hinf_synthesis(Pn, stn.nmeas, stn.ncon)
+    mu_h = mu_analysis(lower_lft(Pu, Kh, st.nmeas, st.ncon), blocks, om, method="complex")
+    res = dk_iteration(Pu, blocks, st.nmeas, st.ncon, om, max_iter=4)
+    for r in res.iterations:
+        assert r.stable
+        assert r.gamma_sweep <= r.gamma * (1 + 1e-6)  # verified independently
+        # Lower and upper bound meet here (to round-off: rho via eig, sigma via SVD).
+        assert r.mu_lower_peak <= r.mu_peak * (1 + 1e-9)
+        assert r.mu_peak <= r.gamma
+    assert res.mu.peak < mu_h.peak
+    Kr, mur, info = reduce_controller(Pu, res.K, blocks, st.nmeas, st.ncon, res.mu, tol=0.02)
+    assert info["order"] < info["order_full"]
+    assert np.all(np.linalg.eigvals(lower_lft(Pu, Kr, st.nmeas, st.ncon).A).real < 0)
+    assert mur.peak <= 1.02 * res.mu.peak
