@@ -73,12 +73,14 @@ def main(args: argparse.Namespace) -> int:
     def progress(t, total):
         log(f"  t = {t:5.1f} / {total:g} s  ({time.perf_counter() - t0:5.1f} s wall)")
 
+    t_run = time.perf_counter()
     try:
         result = sim.run(progress=None if args.quiet else progress)
     except SimulationDiverged as e:
         print(f"pals run: {e}", file=sys.stderr)
         return 3
     wall = time.perf_counter() - t0
+    run_wall = time.perf_counter() - t_run
     out = save_run(result, Path(args.out), scenario=dataclasses.asdict(sc))
     if not args.no_plot:
         from .plots import plot_run
@@ -95,7 +97,8 @@ def main(args: argparse.Namespace) -> int:
     from .metrics import summary
 
     m = summary(result.signals)
-    log(f"done in {wall:.1f} s wall ({sc.duration_s / wall:.1f}x real time) -> {out}")
+    log(f"done in {wall:.1f} s wall (simulation {run_wall:.1f} s incl. settling, "
+        f"{(sc.duration_s + sim.cfg.settle_s) / run_wall:.1f}x real time) -> {out}")
     log(f"  heave acc RMS {m['heave_acc']['rms']:.3f} m/s^2, p2p {m['heave_acc']['p2p']:.3f}; "
         f"max loop gap {m['loop_gap_max_m'] * 1e3:.4f} mm; min tire load "
         f"{m['min_tire_load_N']:.0f} N")
