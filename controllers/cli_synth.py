@@ -8,8 +8,9 @@ and writes ``hinf.json`` (the implemented controller ``M K``, with its report).
 shipped default is made; the synthesis is deterministic, so rerunning it
 regenerates the shipped file (a test checks this).
 
-The mu controller (D-K iteration, :mod:`pals_mj.controllers.dk`) is written by
-``--kind mu`` once that module provides it.
+``--kind mu`` runs the D-K iteration (:func:`pals_mj.controllers.dk.synthesize_mu`)
+on the uncertain plant, reduces the controller, and writes ``mu.json`` the same
+way; ``--kind all`` writes both.
 
 BLAS threads: :func:`~pals_mj.controllers.hinf.hinf_synthesis` runs SLICOT
 with the loaded OpenBLAS libraries set to one thread at run time, so nothing
@@ -20,7 +21,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import importlib.util
 from pathlib import Path
 
 import numpy as np
@@ -32,7 +32,10 @@ from .io import ControllerFile, save_controller, software_versions
 from .plant import generalized_plant, implemented_controller
 from .weights import Weights
 
-__all__ = ["add_arguments", "main", "synthesize_hinf_controller", "MEAS_UNITS"]
+__all__ = [
+    "add_arguments", "main", "synthesize_hinf_controller", "synthesize_mu_controller",
+    "MEAS_UNITS",
+]
 
 MEAS_UNITS: tuple[str, ...] = ("N",) * 4 + ("m",) * 4 + ("m/s^2", "rad/s^2", "rad/s^2")
 
@@ -91,6 +94,45 @@ def synthesize_hinf_controller(
         report=report,
     )
     return cf, {"K": k, "CL": cl, "P": p, "structure": st}
+
+
+def synthesize_mu_controller(
+    lep: LinearEquivalentParams | None = None,
+    weights: Weights | None = None,
+) -> tuple[ControllerFile, dict]:
+    """PALS-mu: D-K iteration on the uncertain plant, reduced; ``M K`` as a file.
+
+    Returns
+    -------
+    cf : ControllerFile
+        ``name = "mu"``, continuous, 11 inputs, 4 force outputs; the report holds
+        gamma and mu per K-step, orders before/after reduction, the grid, weights.
+    extra : dict
+        ``{"K": K, "report": MuSynthesisReport}``.
+    """
+    from .dk import synthesize_mu
+
+    lep = linear_equivalent() if lep is None else lep
+    wts = Weights() if weights is None else weights
+    k, rep = synthesize_mu(lep, weights=wts)
+    mk = implemented_controller(k, wts)
+    report = {
+        "method": "D-K iteration: complex mu upper bound with D scales (Osborne + BFGS) on a "
+        "log frequency grid, order-1 minimum-phase D fits, H-inf K-steps by gamma bisection "
+        "over SB10FD with verified closed-loop norms; DC-matched balanced reduction certified "
+        "by mu",
+        "mu": rep.as_dict(),
+        "mu_peak": rep.mu_reduced,
+        "order_K": int(k.nstates),
+        "order_implemented": int(mk.nstates),
+        "weights": wts.as_dict(),
+        "linear_equivalent": dataclasses.asdict(lep),
+        "software": software_versions(),
+    }
+    cf = ControllerFile(
+        name="mu", sys=mk, input_units=list(MEAS_UNITS), output_units=["N"] * 4, report=report
+    )
+    return cf, {"K": k, "report": rep}
 
 
 def _assets_dir() -> Path:
@@ -166,12 +208,15 @@ def main(args: argparse.Namespace) -> int:
         if args.report:
             _plot_sigma(extra["CL"], out / "hinf_sigma.png", cf.report["gamma"])
     if "mu" in kinds:
-        if importlib.util.find_spec("pals_mj.controllers.dk") is None:
-            print("mu: pals_mj.controllers.dk (D-K iteration) is not available yet")
-            return 2
-        # TODO(issue 4): call the D-K entry point of pals_mj.controllers.dk here and
-        # save its implemented controller as mu.json, once that module's API is fixed.
-        print("mu: the D-K entry point of pals_mj.controllers.dk is not wired in yet")
-        return 2
+        print("mu: D-K iteration (about half a minute)...", flush=True)
+        cf, extra = synthesize_mu_controller()
+        path = save_controller(out / "mu.json", cf)
+        rep = extra["report"]
+        per_it = ", ".join(f"{m:.4g}" for m in rep.mu_peak)
+        print(
+            f"mu: peak mu per K-step [{per_it}], reduced order {rep.order_full} -> "
+            f"{rep.order_reduced} (mu {rep.mu_reduced:.5g}), "
+            f"{rep.seconds_dk + rep.seconds_reduction:.1f} s -> {path}"
+        )
     return 0
 
