@@ -168,7 +168,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--report",
         action="store_true",
-        help="also plot the closed-loop singular values to <kind>_sigma.png",
+        help="also plot the closed-loop singular values (<kind>_sigma.png) and the "
+        "robust-performance mu of each synthesized closed loop on the uncertain plant "
+        "(mu_report.png)",
     )
 
 
@@ -192,9 +194,54 @@ def _plot_sigma(cl, path: Path, gamma: float) -> None:
     plt.close(fig)
 
 
+def mu_certificates(controllers: dict[str, object], omega: np.ndarray | None = None):
+    """Robust-performance mu (upper and lower bound) of ``F_l(P_unc, K)`` per controller.
+
+    ``controllers`` maps a label to a synthesized ``K`` (11 measurements -> 4 forces,
+    without ``M``, which is inside the plant). Returns ``{label: MuResult}``.
+    """
+    from .dk import blocks_from_structure
+    from .hinf import lower_lft, single_threaded_blas
+    from .mu import default_omega, mu_analysis
+
+    p, st = generalized_plant(linear_equivalent(), uncertain=True)
+    blocks = blocks_from_structure(st)
+    w = default_omega(160) if omega is None else omega
+    out = {}
+    with single_threaded_blas():
+        for label, k in controllers.items():
+            n = lower_lft(p, k, st.nmeas, st.ncon)
+            out[label] = mu_analysis(n, blocks, w, method="complex")
+    return out
+
+
+def _plot_mu(results: dict, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for label, r in results.items():
+        f = r.omega / (2 * np.pi)
+        (line,) = ax.loglog(f, r.upper, label=f"{label}: upper bound, peak {r.peak:.4g}")
+        ax.loglog(f, r.lower, ls=":", color=line.get_color(), label=f"{label}: lower bound")
+    ax.axhline(1.0, color="k", lw=0.8, ls="--", label="mu = 1")
+    ax.set_xlabel("frequency (Hz)")
+    ax.set_ylabel("robust-performance mu")
+    ax.set_title("mu of F_l(P_unc, K): dM_s, dc_eqf, dc_eqr (real) + performance")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
 def main(args: argparse.Namespace) -> int:
     """Run ``pals synth``; returns the exit status."""
     out = _assets_dir() if args.assets else Path(args.out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    synthesized: dict[str, object] = {}
     kinds = ("hinf", "mu") if args.kind == "all" else (args.kind,)
     if "hinf" in kinds:
         cf, extra = synthesize_hinf_controller(rtol=args.rtol)
@@ -205,6 +252,7 @@ def main(args: argparse.Namespace) -> int:
             f"||CL|| = {rep['closed_loop_norm']:.6g}, order {cf.report['order_implemented']}, "
             f"{rep['n_solves']} SB10FD solves, {rep['seconds']:.2f} s -> {path}"
         )
+        synthesized["PALS-Hinf"] = extra["K"]
         if args.report:
             _plot_sigma(extra["CL"], out / "hinf_sigma.png", cf.report["gamma"])
     if "mu" in kinds:
@@ -218,5 +266,12 @@ def main(args: argparse.Namespace) -> int:
             f"{rep.order_reduced} (mu {rep.mu_reduced:.5g}), "
             f"{rep.seconds_dk + rep.seconds_reduction:.1f} s -> {path}"
         )
+        synthesized["PALS-mu"] = extra["K"]
+    if args.report:
+        res = mu_certificates(synthesized)
+        _plot_mu(res, out / "mu_report.png")
+        for label, r in res.items():
+            print(f"report: {label} robust-performance mu peak {r.peak:.5g} at "
+                  f"{r.peak_omega:.4g} rad/s -> {out / 'mu_report.png'}")
     return 0
 
