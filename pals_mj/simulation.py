@@ -257,7 +257,7 @@ class Simulation:
         return float(np.max(np.abs(d.efc_pos[:ne]))) if ne else 0.0
 
     def _check(self) -> None:
-        d, m = self.data, self.model
+        d = self.data
         counts = d.warning.number
         if counts.any():
             w = int(np.argmax(counts > 0))
@@ -278,7 +278,6 @@ class Simulation:
         if not (0.1 < z < 3.0):
             raise SimulationDiverged(self.t, f"chassis height {z:.3f} m left (0.1, 3) m",
                                      self._snapshot())
-        _ = m
 
     def _snapshot(self) -> dict:
         d = self.data
