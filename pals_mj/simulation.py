@@ -270,8 +270,10 @@ class Simulation:
             raise SimulationDiverged(self.t, "non-finite state", self._snapshot())
         if v.max() > self.cfg.max_velocity:
             j = int(np.argmax(v))
+            joint = self.model.joint(int(self.model.dof_jntid[j])).name
             raise SimulationDiverged(
-                self.t, f"|qvel[{j}]| = {v[j]:.3g} exceeds {self.cfg.max_velocity}",
+                self.t,
+                f"|qvel[{j}]| (joint {joint}) = {v[j]:.3g} exceeds {self.cfg.max_velocity}",
                 self._snapshot(),
             )
         z = d.xpos[self.chassis][2]
