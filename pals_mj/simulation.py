@@ -288,7 +288,7 @@ class Simulation:
             "chassis_pos_m": np.round(d.qpos[0:3], 4).tolist(),
             "roll_pitch_yaw_rad": [round(roll, 4), round(pitch, 4), round(yaw, 4)],
             "chassis_vel": np.round(d.qvel[0:6], 3).tolist(),
-            "tire_load_N": [round(f, 1) for f in self.forces.normal_force],
+            "tire_load_N": [round(float(f), 1) for f in self.forces.normal_force],
             "max_abs_qvel": float(np.max(np.abs(d.qvel))),
         }
 
