@@ -39,3 +39,11 @@ def chassis_rest_state(sim: Simulation) -> None:
     """Zero all velocities of a settled car."""
     sim.data.qvel[:] = 0.0
     mujoco.mj_forward(sim.model, sim.data)
+
+
+def assert_same_state_space(new, shipped, rtol: float, atol_rel: float) -> None:
+    """A regenerated controller's A, B, C, D equal the shipped one's."""
+    for m in "ABCD":
+        a, b = np.asarray(getattr(new.sys, m)), np.asarray(getattr(shipped.sys, m))
+        assert a.shape == b.shape
+        np.testing.assert_allclose(a, b, rtol=rtol, atol=atol_rel * max(np.abs(b).max(), 1.0))

@@ -9,6 +9,7 @@ import control as ct
 import numpy as np
 import pytest
 
+from helpers import assert_same_state_space
 from pals_mj.controllers import cli_synth
 from pals_mj.controllers.io import (
     ControllerFile,
@@ -79,10 +80,7 @@ def test_pals_synth_regenerates_the_shipped_hinf(tmp_path):
     args = parser.parse_args(["--out-dir", str(tmp_path)])
     assert cli_synth.main(args) == 0
     new = load_controller(tmp_path / "hinf.json")
-    for m in "ABCD":
-        a, b = np.asarray(getattr(new.sys, m)), np.asarray(getattr(shipped.sys, m))
-        assert a.shape == b.shape
-        np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-12 * max(np.abs(b).max(), 1.0))
+    assert_same_state_space(new, shipped, rtol=1e-9, atol_rel=1e-12)
     assert new.report["gamma"] == pytest.approx(shipped.report["gamma"], rel=1e-12)
     assert new.report["weights"] == shipped.report["weights"]
 

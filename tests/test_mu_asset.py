@@ -2,9 +2,9 @@
 
 import argparse
 
-import numpy as np
 import pytest
 
+from helpers import assert_same_state_space
 from pals_mj.controllers import cli_synth
 from pals_mj.controllers.io import load_controller
 from pals_mj.controllers.registry import controller_file_path, make_controller
@@ -17,10 +17,7 @@ def test_pals_synth_regenerates_the_shipped_mu(tmp_path):
     cli_synth.add_arguments(parser)
     assert cli_synth.main(parser.parse_args(["--kind", "mu", "--out-dir", str(tmp_path)])) == 0
     new = load_controller(tmp_path / "mu.json")
-    for m in "ABCD":
-        a, b = np.asarray(getattr(new.sys, m)), np.asarray(getattr(shipped.sys, m))
-        assert a.shape == b.shape
-        np.testing.assert_allclose(a, b, rtol=1e-7, atol=1e-9 * max(np.abs(b).max(), 1.0))
+    assert_same_state_space(new, shipped, rtol=1e-7, atol_rel=1e-9)
     assert new.report["mu_peak"] == pytest.approx(shipped.report["mu_peak"], rel=1e-9)
     # The D-K iteration lowered mu from the unscaled K-step, and the reduction kept it.
     mu = new.report["mu"]

@@ -84,3 +84,19 @@ def test_controller_returning_garbage_is_named():
 
     with pytest.raises(ValueError, match="controller 'bad' returned"):
         Simulation(controller=Bad(), config=SimConfig(duration_s=0.01, settle_s=0.0)).run()
+
+
+def test_custom_road_python_path_equals_compiled_path():
+    """A user's RoadSurface runs the same corner function as plain Python: same car."""
+    sc = Scenario(road="bump", speed_kmh=20.0, duration_s=1.0, bump_start_m=3.0)
+    hf = sc.heightfield()
+
+    class Wrapped:  # not a Heightfield: forces take the plain-Python path
+        def height_and_slope(self, x, y):
+            return hf.height_and_slope(x, y)
+
+    a = Simulation(sc.vehicle(), config=sc.sim_config(), heightfield=hf).run()
+    b = Simulation(sc.vehicle(), config=sc.sim_config(), heightfield=hf, road=Wrapped()).run()
+    assert b["road_height"][:, 0].max() > 0.01  # the bump was met
+    for k in ("qpos", "tire_load", "heave_acc", "damper_force"):
+        np.testing.assert_allclose(b[k], a[k], rtol=1e-9, atol=1e-9)
