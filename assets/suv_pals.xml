@@ -14,6 +14,7 @@
       <default class="upright"><geom type="box" size="0.03 0.03 0.12" rgba="0.55 0.55 0.6 1"/></default>
       <default class="rocker_motor"><motor ctrlrange="-273 273" forcerange="-273 273"/></default>
       <default class="force_element"><motor ctrllimited="false"/></default>
+      <default class="loop"><equality solref="0.002 1" solimp="0.99 0.999 0.001 0.5 2"/></default>
     </default>
   </default>
   <asset>
@@ -223,18 +224,18 @@
     </spatial>
   </tendon>
   <equality>
-    <connect name="FL_ubj" site1="FL_ubj_arm" site2="FL_ubj" solref="0.002 1" solimp="0.99 0.999 0.001 0.5 2"/>
-    <tendon name="FL_tierod" tendon1="FL_tierod" solref="0.002 1" solimp="0.99 0.999 0.001 0.5 2"/>
-    <tendon name="FL_pushrod" tendon1="FL_pushrod" solref="0.002 1" solimp="0.99 0.999 0.001 0.5 2"/>
-    <connect name="FR_ubj" site1="FR_ubj_arm" site2="FR_ubj" solref="0.002 1" solimp="0.99 0.999 0.001 0.5 2"/>
-    <tendon name="FR_tierod" tendon1="FR_tierod" solref="0.002 1" solimp="0.99 0.999 0.001 0.5 2"/>
-    <tendon name="FR_pushrod" tendon1="FR_pushrod" solref="0.002 1" solimp="0.99 0.999 0.001 0.5 2"/>
-    <connect name="RL_ubj" site1="RL_ubj_arm" site2="RL_ubj" solref="0.002 1" solimp="0.99 0.999 0.001 0.5 2"/>
-    <tendon name="RL_tierod" tendon1="RL_tierod" solref="0.002 1" solimp="0.99 0.999 0.001 0.5 2"/>
-    <tendon name="RL_pushrod" tendon1="RL_pushrod" solref="0.002 1" solimp="0.99 0.999 0.001 0.5 2"/>
-    <connect name="RR_ubj" site1="RR_ubj_arm" site2="RR_ubj" solref="0.002 1" solimp="0.99 0.999 0.001 0.5 2"/>
-    <tendon name="RR_tierod" tendon1="RR_tierod" solref="0.002 1" solimp="0.99 0.999 0.001 0.5 2"/>
-    <tendon name="RR_pushrod" tendon1="RR_pushrod" solref="0.002 1" solimp="0.99 0.999 0.001 0.5 2"/>
+    <connect name="FL_ubj" site1="FL_ubj_arm" site2="FL_ubj" class="loop"/>
+    <tendon name="FL_tierod" tendon1="FL_tierod" class="loop"/>
+    <tendon name="FL_pushrod" tendon1="FL_pushrod" class="loop"/>
+    <connect name="FR_ubj" site1="FR_ubj_arm" site2="FR_ubj" class="loop"/>
+    <tendon name="FR_tierod" tendon1="FR_tierod" class="loop"/>
+    <tendon name="FR_pushrod" tendon1="FR_pushrod" class="loop"/>
+    <connect name="RL_ubj" site1="RL_ubj_arm" site2="RL_ubj" class="loop"/>
+    <tendon name="RL_tierod" tendon1="RL_tierod" class="loop"/>
+    <tendon name="RL_pushrod" tendon1="RL_pushrod" class="loop"/>
+    <connect name="RR_ubj" site1="RR_ubj_arm" site2="RR_ubj" class="loop"/>
+    <tendon name="RR_tierod" tendon1="RR_tierod" class="loop"/>
+    <tendon name="RR_pushrod" tendon1="RR_pushrod" class="loop"/>
   </equality>
   <actuator>
     <motor name="FL_rocker_motor" joint="FL_rocker" class="rocker_motor"/>

@@ -1,0 +1,1 @@
+"""Suspension controllers (installed as pals_mj.controllers): runtime, synthesis, files."""

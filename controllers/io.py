@@ -30,7 +30,11 @@ from typing import Any
 import control as ct
 import numpy as np
 
+from pals_mj.conventions import CORNERS
+
 __all__ = [
+    "MEAS_NAMES",
+    "CON_NAMES",
     "FORMAT",
     "VERSION",
     "ControllerFileError",
@@ -39,6 +43,16 @@ __all__ = [
     "load_controller",
     "software_versions",
 ]
+
+#: Measurements of the robust controllers (the runtime builds them, the synthesis
+#: plant defines them): ``e_F = F_RC^(L)* - F_RC`` (N), ``dl_s`` (m), accelerations.
+MEAS_NAMES: tuple[str, ...] = (
+    tuple(f"e_F_{c}" for c in CORNERS)
+    + tuple(f"y_dl_s_{c}" for c in CORNERS)
+    + ("y_zdd_s", "y_thdd", "y_phdd")
+)
+#: Controls of the robust controllers: the force demands ``F_RC^(H)*`` (N).
+CON_NAMES: tuple[str, ...] = tuple(f"u_{c}" for c in CORNERS)
 
 FORMAT = "pals-mj-controller"
 VERSION = 1

@@ -1,4 +1,4 @@
-"""The one small interface between the simulation and any suspension controller.
+"""The plug-in edges of the simulation: the suspension controller and the driver.
 
 The simulation (plant) knows nothing of a controller's internals: every control
 period it hands a :class:`Measurements` to ``controller.step`` and applies the
@@ -17,7 +17,7 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-__all__ = ["Measurements", "Controller"]
+__all__ = ["Measurements", "Controller", "Driver"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -72,3 +72,18 @@ class Controller(Protocol):
     def reset(self, control_period_s: float) -> None: ...
 
     def step(self, meas: Measurements) -> np.ndarray: ...
+
+
+@runtime_checkable
+class Driver(Protocol):
+    """The test rig's driver: speed and steering, not a suspension controller.
+
+    ``reset`` is called at the start of a run; ``step`` every control period with
+    the chassis pose (x, y in m, yaw in rad) and the forward speed (m/s), and
+    returns ``(total drive torque N m, steering-rack target m)``.
+    """
+
+    def reset(self) -> None: ...
+
+    def step(self, dt: float, x: float, y: float, yaw: float,
+             speed: float) -> tuple[float, float]: ...

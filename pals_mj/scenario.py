@@ -1,14 +1,28 @@
-"""A scenario: road, speed, payload, duration, controller. Validated at the edge."""
+"""A scenario (pure data, validated at the edge) and :func:`run_scenario`, the library entry.
+
+``pals run`` (and a batch) call :func:`run_scenario`; a user calls it the same way
+from Python and gets the same :class:`~pals_mj.sim.log.RunResult`.
+"""
 
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 
-from .params import ISO_ROAD_CLASSES, ParameterError, VehicleParams, check_range
-from .simulation import SimConfig
+from pals_mj.interface import Controller
+from pals_mj.sim.config import SimConfig
+from pals_mj.sim.log import RunResult
+from pals_mj.vehicle.params import (
+    ISO_ROAD_CLASSES,
+    SPRUNG_MASS_NOMINAL_KG,
+    ParameterError,
+    VehicleParams,
+    check_range,
+)
 
-__all__ = ["Scenario", "ROAD_KINDS"]
+__all__ = ["Scenario", "ROAD_KINDS", "run_scenario"]
 
 ROAD_KINDS = ("flat", "bump", "iso8608")
 
@@ -26,7 +40,7 @@ class Scenario:
     bump_start_m: float = 8.0
     """World x where the bump begins (m); the front axle starts at x = a_f."""
     speed_kmh: float = 20.0
-    sprung_mass_kg: float = 2700.0
+    sprung_mass_kg: float = SPRUNG_MASS_NOMINAL_KG
     duration_s: float = 5.0
     seed: int = 0
     """Road seed (iso8608)."""
@@ -74,7 +88,7 @@ class Scenario:
         """The road as a heightfield (None for flat), long enough for the run."""
         if self.road == "flat":
             return None
-        from .roads import bump_profile, heightfield_from_profile, iso8608_profile
+        from pals_mj.roads import bump_profile, heightfield_from_profile, iso8608_profile
 
         v = self.speed_kmh / 3.6
         x0, x1 = -10.0, v * self.duration_s + 20.0
@@ -96,3 +110,43 @@ class Scenario:
 
     def replace(self, **kw) -> Scenario:
         return dataclasses.replace(self, **kw)
+
+
+def run_scenario(
+    scenario: Scenario,
+    controller: Controller | str | None = None,
+    *,
+    vehicle: VehicleParams | None = None,
+    controller_dir: str | Path | None = None,
+    progress: Callable[[float, float], None] | None = None,
+    config_overrides: dict | None = None,
+) -> RunResult:
+    """Simulate one scenario and return its logged signals and metadata.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    controller : Controller or str, optional
+        A controller object, or a name for the registry
+        (:func:`pals_mj.controllers.runtime.registry.make_controller`); default
+        ``scenario.controller``.
+    vehicle : VehicleParams, optional
+        Base vehicle; the scenario's payload is applied to it.
+    controller_dir : str or Path, optional
+        Folder of controller files for named robust controllers.
+    progress : callable, optional
+        ``progress(t, duration)`` about once a simulated second.
+    config_overrides : dict, optional
+        Fields of :class:`~pals_mj.sim.config.SimConfig` to override.
+    """
+    from pals_mj.sim.loop import Simulation
+
+    if controller is None or isinstance(controller, str):
+        from pals_mj.controllers.runtime.registry import make_controller
+
+        controller = make_controller(controller or scenario.controller,
+                                     controller_dir=controller_dir)
+    sim = Simulation(scenario.vehicle(vehicle), controller,
+                     scenario.sim_config(**(config_overrides or {})),
+                     heightfield=scenario.heightfield())
+    return sim.run(progress=progress)

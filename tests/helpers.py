@@ -5,9 +5,10 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from pals_mj.forces import ForceOptions
-from pals_mj.params import VehicleParams
-from pals_mj.simulation import SimConfig, Simulation
+from pals_mj.controllers.runtime.passive import PassiveController
+from pals_mj.physics.forces import ForceOptions
+from pals_mj.sim.loop import SimConfig, Simulation
+from pals_mj.vehicle.params import VehicleParams
 
 
 class NoisyTorque:
@@ -30,7 +31,7 @@ def settled_sim(vp: VehicleParams | None = None, forces: ForceOptions | None = N
     """A car settled at stand-still on flat ground (state ready to be stepped)."""
     cfg = SimConfig(duration_s=0.01, speed_kmh=0.0, settle_s=settle_s,
                     forces=forces or ForceOptions())
-    sim = Simulation(vp, config=cfg)
+    sim = Simulation(vp, PassiveController(), config=cfg)
     sim.reset()
     return sim
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from pals_mj.cli import main
-from pals_mj.output import load_run
+from pals_mj.outputs import load_run
 
 
 def test_pals_run_writes_documented_outputs(tmp_path):

@@ -8,9 +8,9 @@ model): a sign slip anywhere turns these reductions into amplifications.
 import numpy as np
 import pytest
 
-from pals_mj.controllers.registry import make_controller
+from pals_mj.controllers.runtime.registry import make_controller
 from pals_mj.scenario import Scenario
-from pals_mj.simulation import Simulation
+from pals_mj.sim.loop import Simulation
 
 
 def bump_run(controller: str, sprung_mass_kg: float = 2700.0):

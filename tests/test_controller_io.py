@@ -10,15 +10,15 @@ import numpy as np
 import pytest
 
 from helpers import assert_same_state_space
-from pals_mj.controllers import cli_synth
+from pals_mj.cli import synth as cli_synth
 from pals_mj.controllers.io import (
     ControllerFile,
     ControllerFileError,
     load_controller,
     save_controller,
 )
-from pals_mj.controllers.lti_controller import LTIController
-from pals_mj.controllers.registry import controller_file_path, make_controller
+from pals_mj.controllers.runtime.lti import LTIController
+from pals_mj.controllers.runtime.registry import controller_file_path, make_controller
 from pals_mj.interface import Controller
 
 

@@ -11,17 +11,17 @@ import dkpy
 import numpy as np
 import pytest
 
-from pals_mj.controllers.dk import (
+from pals_mj.controllers.synthesis.dk import (
     blocks_from_structure,
     dk_iteration,
     fit_dscale,
     reduce_controller,
     scale_plant,
 )
-from pals_mj.controllers.hinf import hinf_synthesis, lower_lft
-from pals_mj.controllers.mu import Block, default_omega, frequency_response, mu_analysis
-from pals_mj.controllers.plant import generalized_plant
-from pals_mj.linear_equivalent import linear_equivalent
+from pals_mj.controllers.synthesis.hinf import hinf_synthesis, lower_lft
+from pals_mj.controllers.synthesis.mu import Block, default_omega, frequency_response, mu_analysis
+from pals_mj.controllers.synthesis.plant import generalized_plant
+from pals_mj.vehicle.linear_equivalent import linear_equivalent
 
 
 def test_fit_recovers_first_order_magnitude():

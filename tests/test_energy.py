@@ -4,7 +4,7 @@ import mujoco
 import numpy as np
 
 from helpers import settled_sim
-from pals_mj.forces import ForceOptions
+from pals_mj.physics.forces import ForceOptions
 
 
 def energy_trace(forces: ForceOptions, duration_s: float = 2.0):

@@ -2,22 +2,18 @@
 
 from __future__ import annotations
 
-import ctypes
-
 import control as ct
 import numpy as np
 import pytest
 
-from pals_mj.controllers.hinf import (
-    _get_threads,
-    _openblas_handles,
+from pals_mj.controllers.synthesis.hinf import (
     hinf_synthesis,
     lower_lft,
     sigma_max_sweep,
     single_threaded_blas,
 )
-from pals_mj.controllers.plant import generalized_plant
-from pals_mj.linear_equivalent import linear_equivalent
+from pals_mj.controllers.synthesis.plant import generalized_plant
+from pals_mj.vehicle.linear_equivalent import linear_equivalent
 
 
 def _sp_example_2_11():
@@ -58,11 +54,15 @@ def test_lower_lft_matches_python_control():
 
 
 def test_single_threaded_blas_sets_one_thread():
+    from threadpoolctl import threadpool_info
+
     with single_threaded_blas() as before:
         assert before, "no OpenBLAS found in the process"
-        for lib, sym in _openblas_handles():
-            assert _get_threads(lib, sym) in (1, None)
-    assert isinstance(ctypes.c_int(1).value, int)
+        inside = [i for i in threadpool_info() if i["user_api"] == "blas"]
+        assert len(inside) >= 3, "numpy's, scipy's and slycot's BLAS expected"
+        assert all(i["num_threads"] == 1 for i in inside)
+    after = [i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"]
+    assert after == before
 
 
 @pytest.fixture(scope="module")

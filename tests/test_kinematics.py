@@ -4,16 +4,16 @@ against the parameter set; beta checked by virtual work on the running model."""
 import mujoco
 import pytest
 
-from pals_mj.kinematics import CornerKinematics
-from pals_mj.linear_equivalent import linear_equivalent
-from pals_mj.mj_kinematics import corner_ratios
-from pals_mj.model import car_spec
-from pals_mj.params import CORNERS, VehicleParams
+from pals_mj.vehicle.kinematics import CornerKinematics
+from pals_mj.vehicle.linear_equivalent import linear_equivalent
+from pals_mj.vehicle.mj_kinematics import corner_ratios
+from pals_mj.vehicle.model import car_spec
+from pals_mj.vehicle.params import CORNERS, VehicleParams
 
 
 @pytest.fixture(scope="module")
 def ratios():
-    from pals_mj.model import load_model
+    from pals_mj.vehicle.model import load_model
 
     m = load_model()
     d = mujoco.MjData(m)
@@ -53,7 +53,7 @@ def test_beta_map_is_nonlinear_over_travel():
 
 def test_rocker_torque_step_changes_tire_load_by_virtual_work():
     """Chassis held; 100 N m on FL's rocker must add k_t/(k_t+k_w) * T/beta to its load."""
-    from pals_mj.forces import FlatSurface, ForceElements
+    from pals_mj.physics.forces import FlatSurface, ForceElements
 
     vp = VehicleParams()
     spec = car_spec(vp)

@@ -8,7 +8,7 @@ import itertools
 import numpy as np
 import pytest
 
-from pals_mj.controllers.linear_model import (
+from pals_mj.controllers.synthesis.linear_model import (
     DELTA_NAMES,
     INPUT_NAMES,
     OUTPUT_NAMES,
@@ -20,8 +20,8 @@ from pals_mj.controllers.linear_model import (
     full_car_perturbed,
     warp_vector,
 )
-from pals_mj.controllers.plant import generalized_plant
-from pals_mj.linear_equivalent import linear_equivalent
+from pals_mj.controllers.synthesis.plant import generalized_plant
+from pals_mj.vehicle.linear_equivalent import linear_equivalent
 
 
 @pytest.fixture(scope="module")

@@ -4,9 +4,9 @@ import mujoco
 import numpy as np
 import pytest
 
-from pals_mj.mjcf import build_mjcf
-from pals_mj.model import asset_path, load_model
-from pals_mj.params import CORNERS, VehicleParams
+from pals_mj.vehicle.mjcf import build_mjcf
+from pals_mj.vehicle.model import asset_path, load_model
+from pals_mj.vehicle.params import CORNERS, VehicleParams
 
 
 def test_shipped_model_equals_parameter_build():

@@ -13,10 +13,10 @@ import numpy as np
 import pytest
 
 from helpers import settled_sim
-from pals_mj.controllers.linear_model import full_car
-from pals_mj.forces import ForceOptions
-from pals_mj.linear_equivalent import linear_equivalent
-from pals_mj.mj_kinematics import corner_motion
+from pals_mj.controllers.synthesis.linear_model import full_car
+from pals_mj.physics.forces import ForceOptions
+from pals_mj.vehicle.linear_equivalent import linear_equivalent
+from pals_mj.vehicle.mj_kinematics import corner_motion
 
 OFF = ForceOptions(dampers=False, tire_damping=False, slip_forces=False,
                    rolling_resistance=0.0)

@@ -7,7 +7,7 @@ import dkpy
 import numpy as np
 import pytest
 
-from pals_mj.controllers.mu import (
+from pals_mj.controllers.synthesis.mu import (
     Block,
     default_omega,
     frequency_response,

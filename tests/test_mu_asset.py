@@ -5,9 +5,9 @@ import argparse
 import pytest
 
 from helpers import assert_same_state_space
-from pals_mj.controllers import cli_synth
+from pals_mj.cli import synth as cli_synth
 from pals_mj.controllers.io import load_controller
-from pals_mj.controllers.registry import controller_file_path, make_controller
+from pals_mj.controllers.runtime.registry import controller_file_path, make_controller
 from pals_mj.interface import Controller
 
 

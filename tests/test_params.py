@@ -4,8 +4,10 @@ import dataclasses
 
 import pytest
 
-from pals_mj.linear_equivalent import linear_equivalent
-from pals_mj.params import (
+from pals_mj.scenario import Scenario
+from pals_mj.sim.loop import SimConfig
+from pals_mj.vehicle.linear_equivalent import linear_equivalent
+from pals_mj.vehicle.params import (
     ActuatorParams,
     DamperCurve,
     G,
@@ -13,8 +15,6 @@ from pals_mj.params import (
     TireParams,
     VehicleParams,
 )
-from pals_mj.scenario import Scenario
-from pals_mj.simulation import SimConfig
 
 
 def test_table_one_values():

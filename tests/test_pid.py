@@ -6,12 +6,12 @@ import control as ct
 import numpy as np
 import pytest
 
-from pals_mj.controllers.blended import BlendedController
-from pals_mj.controllers.linear_model import corner_geometry
-from pals_mj.controllers.lti_controller import LTIController, measurement_vector
-from pals_mj.controllers.pid import PID_GAINS, PIDAttitudeController
+from pals_mj.controllers.runtime.blended import BlendedController
+from pals_mj.controllers.runtime.lti import LTIController, measurement_vector
+from pals_mj.controllers.runtime.pid import PID_GAINS, PIDAttitudeController
+from pals_mj.controllers.synthesis.linear_model import corner_geometry
 from pals_mj.interface import Measurements
-from pals_mj.linear_equivalent import linear_equivalent
+from pals_mj.vehicle.linear_equivalent import linear_equivalent
 
 BETA = np.array([0.15, 0.15, 0.14, 0.14])
 

@@ -12,9 +12,12 @@ import pytest
 from rerun.chunk import RrdReader
 
 from pals_mj import names
-from pals_mj.cli_view import viewer_binary
-from pals_mj.params import CORNERS
-from pals_mj.recording import (
+from pals_mj.cli.view import viewer_binary
+from pals_mj.controllers.runtime.passive import PassiveController
+from pals_mj.scenario import Scenario
+from pals_mj.sim.loop import CORNER_SIGNALS, SCALAR_SIGNALS, Simulation
+from pals_mj.vehicle.params import CORNERS
+from pals_mj.viz.recording import (
     TIMELINE,
     body_entity,
     geom_entity,
@@ -22,8 +25,6 @@ from pals_mj.recording import (
     signal_entity,
     tendon_entity,
 )
-from pals_mj.scenario import Scenario
-from pals_mj.simulation import CORNER_SIGNALS, SCALAR_SIGNALS, Simulation
 
 POSE_RATE_HZ = 50.0
 
@@ -32,7 +33,7 @@ POSE_RATE_HZ = 50.0
 def run(tmp_path_factory):
     """A 1 s bump run (the bump starts under the front wheels at t ~ 1 s) and its recording."""
     sc = Scenario(duration_s=1.0, bump_start_m=5.5)
-    sim = Simulation(sc.vehicle(), None, sc.sim_config(settle_s=0.5),
+    sim = Simulation(sc.vehicle(), PassiveController(), sc.sim_config(settle_s=0.5),
                      heightfield=sc.heightfield())
     result = sim.run()
     path = tmp_path_factory.mktemp("rec") / "run.rrd"

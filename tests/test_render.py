@@ -14,10 +14,11 @@ import numpy as np
 import pytest
 
 from pals_mj import render
-from pals_mj.model import load_model
-from pals_mj.output import load_run, save_run
+from pals_mj.controllers.runtime.passive import PassiveController
+from pals_mj.outputs import load_run, save_run
 from pals_mj.scenario import Scenario
-from pals_mj.simulation import Simulation
+from pals_mj.sim.loop import Simulation
+from pals_mj.vehicle.model import load_model
 
 W, H, FPS = 160, 120, 20.0
 DURATION_S = 1.0
@@ -28,7 +29,7 @@ TEXT_ROWS = 24  # overlay captions sit in the top and bottom 24 rows of a 120-ro
 def run_dir(tmp_path_factory):
     """A saved 1 s run over the bump (front wheels reach it at ~0.6 s)."""
     sc = Scenario(duration_s=DURATION_S, bump_start_m=4.8)
-    sim = Simulation(sc.vehicle(), None, sc.sim_config(settle_s=0.5),
+    sim = Simulation(sc.vehicle(), PassiveController(), sc.sim_config(settle_s=0.5),
                      heightfield=sc.heightfield())
     out = tmp_path_factory.mktemp("run")
     save_run(sim.run(), out, scenario=dataclasses.asdict(sc))

@@ -29,7 +29,7 @@ from pals_mj.roads import (
     iso8608_gd_n0,
     iso8608_profile,
 )
-from pals_mj.terrain import add_heightfield
+from pals_mj.vehicle.terrain import add_heightfield
 
 CLASS_C_GD_N0_M3 = 256e-6  # ISO 8608 Table 1 / annex, class C geometric mean
 FRONT_TRACK_M, REAR_TRACK_M, WHEELBASE_M = 1.677, 1.696, 3.076

@@ -7,15 +7,17 @@ import numpy as np
 import pytest
 
 from helpers import NoisyTorque
-from pals_mj.params import DamperCurve, VehicleParams
+from pals_mj.controllers.runtime.passive import PassiveController
 from pals_mj.scenario import Scenario
-from pals_mj.simulation import SimConfig, Simulation, SimulationDiverged
+from pals_mj.sim.loop import SimConfig, Simulation, SimulationDiverged
+from pals_mj.vehicle.params import DamperCurve, VehicleParams
 
 
 @pytest.fixture(scope="module")
 def bump_run():
     sc = Scenario(road="bump", speed_kmh=20.0, duration_s=3.5)
-    sim = Simulation(sc.vehicle(), config=sc.sim_config(), heightfield=sc.heightfield())
+    sim = Simulation(sc.vehicle(), PassiveController(), sc.sim_config(),
+                     heightfield=sc.heightfield())
     return sim.run()
 
 
@@ -66,7 +68,7 @@ def test_diverging_run_stops_with_time_and_state():
     cfg = SimConfig(duration_s=2.0, physics_dt_s=0.005, control_dt_s=0.005, log_dt_s=0.005,
                     pose_dt_s=0.01, settle_s=0.0, speed_kmh=10.0)
     with pytest.raises(SimulationDiverged) as e:
-        Simulation(vp, config=cfg).run()
+        Simulation(vp, PassiveController(), config=cfg).run()
     assert 0.0 <= e.value.t < 2.0
     msg = str(e.value)
     assert "diverged at t =" in msg and "chassis_pos_m" in msg and "tire_load_N" in msg
@@ -95,8 +97,9 @@ def test_custom_road_python_path_equals_compiled_path():
         def height_and_slope(self, x, y):
             return hf.height_and_slope(x, y)
 
-    a = Simulation(sc.vehicle(), config=sc.sim_config(), heightfield=hf).run()
-    b = Simulation(sc.vehicle(), config=sc.sim_config(), heightfield=hf, road=Wrapped()).run()
+    a = Simulation(sc.vehicle(), PassiveController(), sc.sim_config(), heightfield=hf).run()
+    b = Simulation(sc.vehicle(), PassiveController(), sc.sim_config(), heightfield=hf,
+                   road=Wrapped()).run()
     assert b["road_height"][:, 0].max() > 0.01  # the bump was met
     for k in ("qpos", "tire_load", "heave_acc", "damper_force"):
         np.testing.assert_allclose(b[k], a[k], rtol=1e-9, atol=1e-9)

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from helpers import settled_sim
-from pals_mj.linear_equivalent import linear_equivalent
-from pals_mj.params import G, VehicleParams
+from pals_mj.vehicle.linear_equivalent import linear_equivalent
+from pals_mj.vehicle.params import G, VehicleParams
 
 
 @pytest.fixture(scope="module")

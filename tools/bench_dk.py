@@ -28,20 +28,20 @@ import control as ct  # noqa: E402
 import dkpy  # noqa: E402
 import numpy as np  # noqa: E402
 
-from pals_mj.controllers.dk import (  # noqa: E402
+from pals_mj.controllers.synthesis.dk import (  # noqa: E402
     blocks_from_structure,
     dk_iteration,
     reduce_controller,
 )
-from pals_mj.controllers.hinf import hinf_synthesis, lower_lft, single_threaded_blas  # noqa: E402
-from pals_mj.controllers.mu import (  # noqa: E402
+from pals_mj.controllers.synthesis.hinf import hinf_synthesis, lower_lft, single_threaded_blas  # noqa: E402
+from pals_mj.controllers.synthesis.mu import (  # noqa: E402
     Block,
     default_omega,
     frequency_response,
     mu_analysis,
 )
-from pals_mj.controllers.plant import generalized_plant  # noqa: E402
-from pals_mj.linear_equivalent import linear_equivalent  # noqa: E402
+from pals_mj.controllers.synthesis.plant import generalized_plant  # noqa: E402
+from pals_mj.vehicle.linear_equivalent import linear_equivalent  # noqa: E402
 
 
 def _fmt(x: float) -> str:

@@ -31,9 +31,10 @@ from pathlib import Path  # noqa: E402
 
 import mujoco  # noqa: E402
 
-from pals_mj.output import save_run  # noqa: E402
+from pals_mj.controllers.runtime.passive import PassiveController
+from pals_mj.outputs import save_run  # noqa: E402
 from pals_mj.scenario import Scenario  # noqa: E402
-from pals_mj.simulation import Simulation  # noqa: E402
+from pals_mj.sim.loop import Simulation  # noqa: E402
 
 
 def _cpu() -> str:
@@ -65,11 +66,12 @@ def bench_logging(sc: Scenario, repeat: int, tmp: Path) -> dict:
     """Simulation wall time and record_run wall time (best of ``repeat``)."""
     import rerun  # noqa: F401  (the import is a one-off cost, measured apart)
 
-    from pals_mj.recording import record_run
+    from pals_mj.viz.recording import record_run
 
     sim_s, rec_s = [], []
     for k in range(repeat):
-        sim = Simulation(sc.vehicle(), None, sc.sim_config(), heightfield=sc.heightfield())
+        sim = Simulation(sc.vehicle(), PassiveController(), sc.sim_config(),
+                         heightfield=sc.heightfield())
         t0 = time.perf_counter()
         result = sim.run()
         sim_s.append(time.perf_counter() - t0)
@@ -102,7 +104,7 @@ def bench_cli(repeat: int, tmp: Path) -> tuple[float, float]:
 
 
 def bench_render(run_dir: Path, preset: str, repeat: int, tmp: Path) -> dict:
-    from pals_mj.render import render_run
+    from pals_mj.viz.render import render_run
 
     best = None
     for k in range(repeat):

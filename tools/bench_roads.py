@@ -23,7 +23,7 @@ import mujoco
 import numpy as np
 
 from pals_mj.roads import heightfield_from_profile, iso8608_profile
-from pals_mj.terrain import add_heightfield
+from pals_mj.vehicle.terrain import add_heightfield
 
 HALF_TRACK_F_M, HALF_TRACK_R_M, WHEELBASE_M = 1.677 / 2, 1.696 / 2, 3.076
 

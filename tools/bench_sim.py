@@ -18,8 +18,9 @@ import time
 
 import mujoco
 
+from pals_mj.controllers.runtime.passive import PassiveController
 from pals_mj.scenario import Scenario
-from pals_mj.simulation import Simulation
+from pals_mj.sim.loop import Simulation
 
 
 def best_of(fn, n: int, repeats: int = 5) -> float:
@@ -37,7 +38,8 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=10.0, help="simulated time of the full run")
     args = ap.parse_args()
     sc = Scenario(road="iso8608", speed_kmh=100.0, duration_s=args.seconds)
-    sim = Simulation(sc.vehicle(), config=sc.sim_config(), heightfield=sc.heightfield())
+    sim = Simulation(sc.vehicle(), PassiveController(), sc.sim_config(),
+                     heightfield=sc.heightfield())
     sim.run()  # warm-up (numba compile, caches)
     sim.reset()
     m, d = sim.model, sim.data

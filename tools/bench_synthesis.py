@@ -20,10 +20,15 @@ from pathlib import Path
 import control as ct
 import numpy as np
 
-from pals_mj.controllers.hinf import hinf_norm, hinf_synthesis, lower_lft, single_threaded_blas
-from pals_mj.controllers.plant import generalized_plant
-from pals_mj.controllers.weights import Weights
-from pals_mj.linear_equivalent import linear_equivalent
+from pals_mj.controllers.synthesis.hinf import (
+    hinf_norm,
+    hinf_synthesis,
+    lower_lft,
+    single_threaded_blas,
+)
+from pals_mj.controllers.synthesis.plant import generalized_plant
+from pals_mj.controllers.synthesis.weights import Weights
+from pals_mj.vehicle.linear_equivalent import linear_equivalent
 
 OUT = Path(__file__).resolve().parents[1] / "docs" / "bench_synthesis.md"
 

@@ -15,8 +15,8 @@ import dataclasses
 
 from scipy.optimize import brentq
 
-from pals_mj.kinematics import CornerKinematics
-from pals_mj.params import VehicleParams, _tuned_points
+from pals_mj.vehicle.kinematics import CornerKinematics
+from pals_mj.vehicle.params import VehicleParams, _tuned_points
 
 
 def solve(axle, vp, beta_target: float) -> tuple[float, float]:

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from pals_mj.mjcf import build_mjcf
+from pals_mj.vehicle.mjcf import build_mjcf
 
 ASSET = Path(__file__).resolve().parents[1] / "assets" / "suv_pals.xml"
 

@@ -1,0 +1,53 @@
+"""The blended schemes PALS-PID-H-inf and PALS-PID-mu (the paper's fig1-11).
+
+The PID attitude loops (:mod:`~pals_mj.controllers.pid`, retuned gains of
+Table II) give the low-frequency force references ``F_RC^(L)*`` (N). The
+robust controller ``M K`` receives ``e_F = F_RC^(L)* - F_RC`` among its
+measurements: the integrator of M makes the delivered force follow the
+reference at low frequency (the W_trk objective), while ``K`` adds the
+high-frequency ride and road-holding action. Its output is the total force
+demand, converted to rocker torques ``T = beta F`` and clipped at the limit.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from pals_mj.controllers.runtime.lti import LTIController
+from pals_mj.controllers.runtime.pid import PIDAttitudeController
+from pals_mj.interface import Measurements
+
+__all__ = ["BlendedController"]
+
+
+class BlendedController:
+    """PID references tracked by a robust controller.
+
+    Parameters
+    ----------
+    pid : PIDAttitudeController
+        The attitude loops (their saturated output is the reference).
+    robust : LTIController
+        The H-inf or mu controller (``M K``).
+    name : str, optional
+        Controller name.
+    """
+
+    def __init__(self, pid: PIDAttitudeController, robust: LTIController, name: str = "pid-hinf"):
+        if not isinstance(pid, PIDAttitudeController):
+            raise TypeError(f"pid must be a PIDAttitudeController, got {type(pid).__name__}")
+        if not isinstance(robust, LTIController):
+            raise TypeError(f"robust must be an LTIController, got {type(robust).__name__}")
+        self.pid = pid
+        self.robust = robust
+        self.name = name
+
+    def reset(self, control_period_s: float) -> None:
+        """Reset both parts at the control period."""
+        self.pid.reset(control_period_s)
+        self.robust.reset(control_period_s)
+
+    def step(self, meas: Measurements) -> np.ndarray:
+        """Rocker torque demands (N m)."""
+        f_ref = self.pid.force_reference(meas)
+        return self.robust.step_with_reference(meas, f_ref)

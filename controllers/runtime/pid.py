@@ -1,0 +1,146 @@
+"""PALS-PID: pitch and roll attitude loops giving low-frequency corner references.
+
+The structure of the paper's public draft (its eqs. 9-11; docs/control.md): per loop, a PID on
+the chassis *rate*, so that P acts on the rate, I on the angle (the rate's
+integral, measured) and D on the angular acceleration (the rate's derivative,
+measured)::
+
+    T_pitch = K_p,th * thd + K_i,th * th + K_d,th * thdd      (N m)
+    T_roll  = K_p,ph * phd + K_i,ph * ph + K_d,ph * phdd      (N m)
+
+The loop is stateless (every term is a measurement). Gains are the paper's
+Table II, in **rocker-torque units** as in the draft, which writes the loops
+as Delta T_RC: ``K_p`` in N m/(rad/s), ``K_i`` in N m/rad, ``K_d`` in
+N m/(rad/s^2). (With these units the roll loop adds ~80 % to the suspension's
+roll stiffness, i.e. ~44 % less roll, near the paper's -42 % in step steer.)
+
+Corner distribution, in this project's conventions (ISO 8855, positive
+``T_RC`` *extends* the suspension, theta nose down, phi left side up)::
+
+    Delta T = T_pitch * [+1, +1, -1, -1] + T_roll * [-1, +1, -1, +1]     (FL, FR, RL, RR)
+
+so that both loops produce a moment opposing the angle. The draft's signs
+(pitch: front -, rear +; roll: FL -, FR +, with the paper's phi positive
+*left down*, eq. 3) are the same loops written with the paper's ``T_RC``
+positive in compression: flipping T turns the pitch pattern into ours, and
+flipping T and phi together leaves the roll pattern as written.
+
+The sum is saturated per corner at ``+-torque_limit_Nm`` (default: the
+actuator's peak torque, ``ActuatorParams.peak_torque_Nm``), and the low-frequency force reference is
+``F_RC^(L)* = Delta T_sat / beta`` (N) with the measured ``beta``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from pals_mj.controllers.runtime.limits import torque_limit_Nm as torque_limit
+from pals_mj.interface import Measurements
+
+__all__ = [
+    "PIDGains",
+    "PID_GAINS",
+    "PITCH_PATTERN",
+    "ROLL_PATTERN",
+    "PIDAttitudeController",
+]
+
+PITCH_PATTERN = np.array([1.0, 1.0, -1.0, -1.0])
+"""Corner signs of the pitch loop (FL, FR, RL, RR): extend the front for theta > 0."""
+ROLL_PATTERN = np.array([-1.0, 1.0, -1.0, 1.0])
+"""Corner signs of the roll loop: compress the left (extend the right) for phi > 0."""
+
+
+@dataclass(frozen=True, kw_only=True)
+class PIDGains:
+    """One scheme's gains (Table II), rocker-torque units.
+
+    ``kp`` N m/(rad/s) on the rate, ``ki`` N m/rad on the angle, ``kd``
+    N m/(rad/s^2) on the acceleration.
+    """
+
+    pitch_kp: float
+    pitch_ki: float
+    pitch_kd: float
+    roll_kp: float
+    roll_ki: float
+    roll_kd: float
+
+    def __post_init__(self) -> None:
+        for name, v in self.__dict__.items():
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+                raise ValueError(f"{name} = {v!r} must be a finite gain >= 0")
+
+
+#: Table II of the paper, per scheme.
+PID_GAINS: dict[str, PIDGains] = {
+    "pid": PIDGains(
+        pitch_kp=1000, pitch_ki=20000, pitch_kd=4, roll_kp=500, roll_ki=5000, roll_kd=4
+    ),
+    "pid-hinf": PIDGains(
+        pitch_kp=1000, pitch_ki=5000, pitch_kd=4, roll_kp=500, roll_ki=2500, roll_kd=4
+    ),
+    "pid-mu": PIDGains(
+        pitch_kp=1000, pitch_ki=6000, pitch_kd=4, roll_kp=2000, roll_ki=2500, roll_kd=4
+    ),
+}
+
+
+class PIDAttitudeController:
+    """PALS-PID pitch/roll controller (a :class:`~pals_mj.interface.Controller`).
+
+    Parameters
+    ----------
+    gains : PIDGains or str, optional
+        Gains or a scheme name of :data:`PID_GAINS` (``"pid"``, ``"pid-hinf"``,
+        ``"pid-mu"``). Default ``"pid"``.
+    torque_limit_Nm : float, optional
+        Per-corner saturation of the demand (N m), default the actuator's peak torque.
+    name : str, optional
+        Controller name.
+    """
+
+    def __init__(
+        self,
+        gains: PIDGains | str = "pid",
+        torque_limit_Nm: float | None = None,
+        name: str = "pid",
+    ) -> None:
+        if isinstance(gains, str):
+            if gains not in PID_GAINS:
+                raise ValueError(f"gains = {gains!r} must be one of {sorted(PID_GAINS)}")
+            gains = PID_GAINS[gains]
+        if not isinstance(gains, PIDGains):
+            raise TypeError(f"gains must be a PIDGains or a scheme name, got {type(gains)}")
+        self.gains = gains
+        self.torque_limit_Nm = torque_limit(torque_limit_Nm)
+        self.name = name
+
+    def reset(self, control_period_s: float) -> None:
+        """Nothing to reset (the loops are stateless); checks the period."""
+        if not (math.isfinite(control_period_s) and control_period_s > 0):
+            raise ValueError(f"control_period_s = {control_period_s!r} must be > 0")
+
+    def torque_demand(self, meas: Measurements) -> np.ndarray:
+        """Saturated rocker torque demands Delta T (N m), corner order FL, FR, RL, RR."""
+        g = self.gains
+        t_pitch = (
+            g.pitch_kp * meas.pitch_rate + g.pitch_ki * meas.pitch + g.pitch_kd * meas.pitch_acc
+        )
+        t_roll = g.roll_kp * meas.roll_rate + g.roll_ki * meas.roll + g.roll_kd * meas.roll_acc
+        t = t_pitch * PITCH_PATTERN + t_roll * ROLL_PATTERN
+        return np.clip(t, -self.torque_limit_Nm, self.torque_limit_Nm)
+
+    def force_reference(self, meas: Measurements) -> np.ndarray:
+        """Low-frequency force references F_RC^(L)* = Delta T_sat / beta (N)."""
+        beta = np.asarray(meas.beta, dtype=float)
+        if beta.shape != (4,) or not np.all(beta > 0):
+            raise ValueError(f"meas.beta must be 4 positive values (m/rad), got {meas.beta!r}")
+        return self.torque_demand(meas) / beta
+
+    def step(self, meas: Measurements) -> np.ndarray:
+        """Rocker torque demands (N m)."""
+        return self.torque_demand(meas)

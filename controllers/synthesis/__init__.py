@@ -1,0 +1,1 @@
+"""Offline synthesis: linear model and LFT, weights, generalized plant, H-inf, mu, D-K."""

@@ -1,0 +1,743 @@
+"""μ-synthesis by D-K iteration, and the reduction of its controller.
+
+One iteration, on the uncertain generalized plant ``P`` (inputs
+``[w_Δ, w, u]``, outputs ``[z_Δ, z, y]``)::
+
+    K-step   K = hinf_step(D_L P D_R⁻¹)                      (H∞ on the scaled plant)
+    verify   F_l(P_D, K) stable, σ̄ sweep ≤ γ (independent of the solver)
+    μ-step   μ(ω), d(ω) = mu_analysis(F_l(P, K), blocks)     (complex D-scale bound)
+    D-fit    d_k(ω) ≈ |W_k(jω)|, W_k stable, minimum phase, biproper
+
+* **D fit** (:func:`fit_dscale`): weighted least squares on the log-magnitude,
+  ``W(s) = c ∏ (s + z_i)/(s + p_i)`` with real ``z_i, p_i > 0`` (log
+  parameters, so every fit is stable and minimum phase by construction, with
+  an exact stable inverse; no spectral factorization needed). The weight
+  ``(μ(ω)/μ_peak)²`` puts the fit where μ is high, where it matters. The order
+  of each iteration is the lowest in ``0..max_d_order`` whose *fitted* scaled
+  bound ``σ̄(W N W⁻¹)`` stays within ``fit_rtol`` of the gridded μ peak.
+* **Convergence**: stop when the peak μ falls by less than ``mu_rtol``
+  (relative) from the best so far, or after ``max_iter`` K-steps; the best
+  iteration's controller is returned.
+* **Reduction** (:func:`reduce_controller`): balanced truncation (unstable
+  part kept, Hsu & Hou) and singular-perturbation (DC-matched) candidates of
+  increasing order; a candidate is accepted at the lowest order whose closed
+  loop is stable and whose μ certificate is within ``tol`` of the full
+  controller's peak. The certificate first reuses the full loop's optimal D
+  scales (one SVD a frequency: any D gives an upper bound) and re-optimizes
+  D only if that is not enough.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass, field
+
+import control as ct
+import numpy as np
+import scipy.optimize
+
+from pals_mj.controllers.synthesis.mu import (
+    Block,
+    MuResult,
+    _layout,
+    default_omega,
+    frequency_response,
+    mu_analysis,
+)
+
+__all__ = [
+    "DFit",
+    "DKIterationRecord",
+    "DKResult",
+    "MuSynthesisReport",
+    "blocks_from_structure",
+    "dk_iteration",
+    "fit_dscale",
+    "reduce_controller",
+    "scale_plant",
+    "synthesize_mu",
+]
+
+HinfStep = Callable[[ct.StateSpace, int, int], tuple[ct.StateSpace, float]]
+"""``hinf_step(P, nmeas, ncon) -> (K, gamma)``: an H∞ (sub)optimal controller."""
+
+
+# ---------------------------------------------------------------------------
+# Structure bridge
+# ---------------------------------------------------------------------------
+
+
+def blocks_from_structure(structure: object) -> list[Block]:
+    """μ block structure of a :class:`~pals_mj.controllers.plant.PlantStructure`.
+
+    Real parametric blocks in Δ order (a repeated scalar stays one block),
+    then the full complex performance block, fed by the ``nz`` costs and
+    driving the ``nw`` disturbances.
+    """
+    out: list[Block] = []
+    for b in structure.blocks:
+        kind = "real" if b.kind == "real" else "complex"
+        if b.repeated or b.size == 1:
+            out.append(Block(kind=kind, rows=b.size, cols=b.size))
+        else:
+            out.append(Block.full(b.size, b.size))
+    out.append(Block.full(structure.nz, structure.nw))
+    return out
+
+
+# ---------------------------------------------------------------------------
+# D-scale fit
+# ---------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class DFit:
+    """A stable, minimum-phase, biproper fit ``W(s) = gain ∏ (s+z_i)/(s+p_i)``."""
+
+    gain: float
+    zeros: np.ndarray
+    """Zero locations ``z_i > 0`` (the zeros sit at ``s = -z_i``), rad/s."""
+    poles: np.ndarray
+    """Pole locations ``p_i > 0`` (poles at ``s = -p_i``), rad/s."""
+
+    @property
+    def order(self) -> int:
+        """Number of states."""
+        return int(self.poles.size)
+
+    def magnitude(self, omega: np.ndarray) -> np.ndarray:
+        """``|W(jω)|``."""
+        w2 = np.asarray(omega, dtype=float)[:, None] ** 2
+        return self.gain * np.prod(np.sqrt((w2 + self.zeros**2) / (w2 + self.poles**2)), axis=1)
+
+    def response(self, omega: np.ndarray) -> np.ndarray:
+        """``W(jω)`` (complex)."""
+        s = 1j * np.asarray(omega, dtype=float)[:, None]
+        return self.gain * np.prod((s + self.zeros) / (s + self.poles), axis=1)
+
+    def ss(self, inverse: bool = False) -> ct.StateSpace:
+        """State-space realization of ``W`` (or its exact inverse ``W⁻¹``)."""
+        zs, ps, g = (
+            (self.poles, self.zeros, 1.0 / self.gain)
+            if inverse
+            else (
+                self.zeros,
+                self.poles,
+                self.gain,
+            )
+        )
+        sys = ct.ss([], [], [], [[g]])
+        for z, p in zip(zs, ps, strict=True):
+            # (s + z)/(s + p) = 1 + (z - p)/(s + p)
+            sys = ct.series(sys, ct.ss([[-p]], [[1.0]], [[z - p]], [[1.0]]))
+        return sys
+
+
+def _fit_residual(theta, lw, logd, wt, n):
+    c, lz, lp = theta[0], theta[1 : 1 + n], theta[1 + n :]
+    z2, p2 = np.exp(2 * lz), np.exp(2 * lp)
+    w2 = lw[:, None]
+    model = c + 0.5 * np.sum(np.log(w2 + z2) - np.log(w2 + p2), axis=1)
+    r = wt * (model - logd)
+    jac = np.empty((lw.size, 1 + 2 * n))
+    jac[:, 0] = wt
+    jac[:, 1 : 1 + n] = wt[:, None] * z2 / (w2 + z2)
+    jac[:, 1 + n :] = -wt[:, None] * p2 / (w2 + p2)
+    return r, jac
+
+
+def fit_dscale(
+    omega: np.ndarray,
+    d: np.ndarray,
+    order: int,
+    weight: np.ndarray | None = None,
+) -> DFit:
+    """Fit ``|W(jω)| ≈ d(ω)`` by a stable, minimum-phase, biproper ``W`` of given order.
+
+    Weighted least squares on ``log|W| − log d`` over ``(log c, log z_i, log
+    p_i)`` (real zeros and poles, kept in ``[ω_min/100, 100 ω_max]``), from
+    several starts (corner frequencies spread over the grid, and the lower
+    order's solution plus one pole-zero pair where its residual is largest).
+
+    Parameters
+    ----------
+    omega : numpy.ndarray
+        Frequencies (rad/s), increasing.
+    d : numpy.ndarray
+        Positive D-scale magnitudes, same length as ``omega``.
+    order : int
+        Number of poles (= zeros), ``>= 0``.
+    weight : numpy.ndarray, optional
+        Non-negative weights on the log residual (same length).
+
+    Returns
+    -------
+    DFit
+    """
+    omega = np.asarray(omega, dtype=float)
+    d = np.asarray(d, dtype=float)
+    if omega.ndim != 1 or d.shape != omega.shape:
+        raise ValueError(f"d must have the shape of omega {omega.shape}, got {d.shape}")
+    if np.any(d <= 0) or not np.all(np.isfinite(d)):
+        raise ValueError("d must be positive and finite")
+    if not (isinstance(order, (int, np.integer)) and order >= 0):
+        raise ValueError(f"order must be an integer >= 0, got {order!r}")
+    wt = np.ones_like(d) if weight is None else np.sqrt(np.asarray(weight, dtype=float))
+    if wt.shape != d.shape:
+        raise ValueError(f"weight must have the shape of omega {omega.shape}, got {wt.shape}")
+    logd = np.log(d)
+    c0 = float(np.sum(wt**2 * logd) / np.sum(wt**2))
+    if order == 0:
+        return DFit(gain=float(np.exp(c0)), zeros=np.zeros(0), poles=np.zeros(0))
+    lw = omega**2
+    lo, hi = np.log(omega[0] / 100.0), np.log(omega[-1] * 100.0)
+    starts = []
+    prev = fit_dscale(omega, d, order - 1, weight)
+    res_prev = logd - np.log(prev.magnitude(omega))
+    k = int(np.argmax(np.abs(wt * res_prev)))
+    wk = np.log(omega[k])
+    sgn = np.sign(res_prev[k]) or 1.0
+    starts.append(
+        np.concatenate(
+            [
+                [np.log(prev.gain)],
+                np.log(prev.zeros) if prev.order else [],
+                [wk - 0.5 * sgn],
+                np.log(prev.poles) if prev.order else [],
+                [wk + 0.5 * sgn],
+            ]
+        )
+    )
+    corners = np.linspace(np.log(omega[0]), np.log(omega[-1]), order + 2)[1:-1]
+    for shift in (-0.7, 0.7):
+        starts.append(np.concatenate([[c0], corners + shift, corners - shift]))
+    best = None
+    for th0 in starts:
+        th0 = np.clip(th0, [-np.inf] + [lo] * 2 * order, [np.inf] + [hi] * 2 * order)
+        th0 = np.where(th0 <= lo, lo + 1e-6, np.where(th0 >= hi, hi - 1e-6, th0))
+        th0[0] = np.clip(th0[0], -700, 700)
+        sol = scipy.optimize.least_squares(
+            lambda th: _fit_residual(th, lw, logd, wt, order)[0],
+            th0,
+            jac=lambda th: _fit_residual(th, lw, logd, wt, order)[1],
+            bounds=([-np.inf] + [lo] * 2 * order, [np.inf] + [hi] * 2 * order),
+            method="trf",
+            x_scale="jac",
+            max_nfev=200,
+        )
+        if best is None or sol.cost < best.cost:
+            best = sol
+    th = best.x
+    cand = DFit(
+        gain=float(np.exp(th[0])),
+        zeros=np.exp(th[1 : 1 + order]),
+        poles=np.exp(th[1 + order :]),
+    )
+    # Never worse than the lower order (which is an admissible order-n fit).
+    if np.sum((wt * (np.log(cand.magnitude(omega)) - logd)) ** 2) > np.sum((wt * res_prev) ** 2):
+        return prev
+    return cand
+
+
+# ---------------------------------------------------------------------------
+# Scaled plant
+# ---------------------------------------------------------------------------
+
+
+def _diag_ss(systems: Sequence[ct.StateSpace]) -> ct.StateSpace:
+    return ct.append(*systems)
+
+
+def scale_plant(
+    P: ct.StateSpace,
+    blocks: Sequence[Block],
+    fits: Sequence[DFit | None],
+    nmeas: int,
+    ncon: int,
+) -> ct.StateSpace:
+    """``diag(D_L, I) P diag(D_R⁻¹, I)`` with the fitted D scales.
+
+    Parameters
+    ----------
+    P : control.StateSpace
+        Uncertain generalized plant: inputs ``[w_Δ, w, u]``, outputs
+        ``[z_Δ, z, y]``, the first ``sum(b.cols)`` inputs and ``sum(b.rows)``
+        outputs closing around Δ (performance block included).
+    blocks : sequence of Block
+        The structure (as in :func:`~pals_mj.controllers.mu.mu_analysis`).
+    fits : sequence of DFit or None
+        One per D scale (see :attr:`MuResult.logd`); ``None`` for identity
+        (the fixed scale).
+    nmeas, ncon : int
+        Measurements and controls (last outputs / inputs).
+    """
+    lay = _layout(blocks)
+    if len(fits) != lay.n_scales:
+        raise ValueError(
+            f"fits must hold {lay.n_scales} entries (one per D scale), got {len(fits)}"
+        )
+    if P.noutputs != lay.n_rows + nmeas or P.ninputs != lay.n_cols + ncon:
+        raise ValueError(
+            f"P must have {lay.n_rows}+{nmeas} outputs and {lay.n_cols}+{ncon} inputs, "
+            f"got {P.noutputs} and {P.ninputs}"
+        )
+    one = ct.ss([], [], [], [[1.0]])
+    left = [one] * lay.n_rows
+    right = [one] * lay.n_cols
+    for k, f in enumerate(fits):
+        if f is None or (f.order == 0 and f.gain == 1.0):
+            continue
+        w, wi = f.ss(), f.ss(inverse=True)
+        for r in np.flatnonzero(lay.er[k]):
+            left[r] = w
+        for c in np.flatnonzero(lay.ec[k]):
+            right[c] = wi
+    DL = _diag_ss(left + [one] * nmeas)
+    DR = _diag_ss(right + [one] * ncon)
+    Pd = ct.series(DR, ct.ss(P.A, P.B, P.C, P.D), DL)
+    return ct.ss(Pd.A, Pd.B, Pd.C, Pd.D)
+
+
+# ---------------------------------------------------------------------------
+# D-K iteration
+# ---------------------------------------------------------------------------
+
+
+def _default_hinf_step() -> HinfStep:
+    from pals_mj.controllers.synthesis.hinf import hinf_synthesis
+
+    def step(P: ct.StateSpace, nmeas: int, ncon: int) -> tuple[ct.StateSpace, float]:
+        K, _cl, gam, _rep = hinf_synthesis(P, nmeas, ncon, rtol=1e-3)
+        return K, gam
+
+    return step
+
+
+def _lower_lft(P: ct.StateSpace, K: ct.StateSpace, nmeas: int, ncon: int) -> ct.StateSpace:
+    from pals_mj.controllers.synthesis.hinf import lower_lft
+
+    return lower_lft(P, K, nmeas, ncon)
+
+
+def _sigma_sweep(sys: ct.StateSpace, omega: np.ndarray) -> np.ndarray:
+    from pals_mj.controllers.synthesis.hinf import sigma_max_sweep
+
+    return sigma_max_sweep(sys, omega)
+
+
+@dataclass(frozen=True)
+class DKIterationRecord:
+    """One K-step and the μ analysis of its closed loop."""
+
+    iteration: int
+    gamma: float
+    """γ returned by the H∞ step on the scaled plant."""
+    gamma_sweep: float
+    """Independent σ̄ sweep peak of the scaled closed loop (≤ γ when verified)."""
+    stable: bool
+    """Closed loop ``F_l(P_D, K)`` stable."""
+    mu_peak: float
+    mu_peak_rad_s: float
+    mu_lower_peak: float
+    d_orders: tuple[int, ...]
+    """Orders of the D fits that scaled this K-step's plant (0 = constant)."""
+    controller_order: int
+    seconds: float
+
+
+@dataclass
+class DKResult:
+    """Outcome of :func:`dk_iteration`."""
+
+    K: ct.StateSpace
+    """Best (lowest peak μ) controller, full order."""
+    mu: MuResult
+    """μ of the best controller's closed loop."""
+    iterations: list[DKIterationRecord]
+    best_iteration: int
+    fits: list[DFit | None]
+    """The D fits of the best K-step's scaled plant."""
+    omega: np.ndarray
+    blocks: tuple[Block, ...]
+    seconds: float
+    K_reduced: ct.StateSpace | None = None
+    mu_reduced: MuResult | None = None
+    reduction: dict = field(default_factory=dict)
+
+
+def _choose_fits(
+    omega: np.ndarray,
+    H: np.ndarray,
+    mu: MuResult,
+    max_order: int,
+    fit_rtol: float,
+) -> tuple[list[DFit | None], float]:
+    lay = _layout(mu.blocks)
+    wt = (mu.upper / mu.peak) ** 2
+    best = None
+    for order in range(max_order + 1):
+        fits: list[DFit | None] = []
+        for k in range(lay.n_scales):
+            if k == lay.fixed:
+                fits.append(None)
+            else:
+                fits.append(fit_dscale(omega, np.exp(mu.logd[:, k]), order, wt))
+        resp = np.ones((omega.size, lay.n_scales), dtype=complex)
+        for k, f in enumerate(fits):
+            if f is not None:
+                resp[:, k] = f.response(omega)
+        dl = resp @ lay.er
+        dr = resp @ lay.ec
+        S = dl[:, :, None] * H / dr[:, None, :]
+        fitted = np.linalg.norm(S, 2, axis=(1, 2))
+        err = float(np.max(np.abs(fitted - mu.upper)) / mu.peak)
+        if best is None or err < best[1]:
+            best = (fits, err)
+        if err <= fit_rtol:
+            return fits, err
+    return best
+
+
+def dk_iteration(
+    P: ct.StateSpace,
+    blocks: Sequence[Block],
+    nmeas: int,
+    ncon: int,
+    omega: np.ndarray | None = None,
+    *,
+    hinf_step: HinfStep | None = None,
+    max_iter: int = 5,
+    max_d_order: int = 1,
+    fit_rtol: float = 0.02,
+    mu_rtol: float = 0.005,
+    verify_omega: np.ndarray | None = None,
+) -> DKResult:
+    """μ-synthesis by D-K iteration (complex D scales).
+
+    Parameters
+    ----------
+    P : control.StateSpace
+        Uncertain generalized plant, inputs ``[w_Δ, w, u]``, outputs
+        ``[z_Δ, z, y]``; Δ channels (performance block included) first.
+    blocks : sequence of Block
+        Structure of ``diag(Δ, Δ_p)``.
+    nmeas, ncon : int
+        Measurements ``y`` and controls ``u`` (last outputs / inputs).
+    omega : numpy.ndarray, optional
+        μ grid (rad/s); ``default_omega(160)`` (1e-4 to 1e3 rad/s).
+    hinf_step : callable, optional
+        ``hinf_step(P, nmeas, ncon) -> (K, gamma)``; default
+        :func:`pals_mj.controllers.hinf.hinf_synthesis` (bracketed γ
+        bisection over SB10FD with its own norm check).
+    max_iter : int
+        Maximum K-steps (the first, unscaled, included).
+    max_d_order : int
+        Highest D-fit order tried.
+    fit_rtol : float
+        Accepted relative error of the fitted scaled bound against the μ peak.
+    mu_rtol : float
+        Stop when the peak μ falls by less than this (relative).
+    verify_omega : numpy.ndarray, optional
+        Grid of the independent σ̄ check of each K-step; default
+        ``logspace(-4, 4, 600)``.
+
+    Returns
+    -------
+    DKResult
+    """
+    t0 = time.perf_counter()
+    blocks = tuple(blocks)
+    lay = _layout(blocks)
+    omega = default_omega(160) if omega is None else np.asarray(omega, dtype=float)
+    vomega = np.logspace(-4, 4, 600) if verify_omega is None else np.asarray(verify_omega)
+    step = _default_hinf_step() if hinf_step is None else hinf_step
+    if max_iter < 1:
+        raise ValueError(f"max_iter must be >= 1, got {max_iter}")
+    fits: list[DFit | None] = [None] * lay.n_scales
+    records: list[DKIterationRecord] = []
+    best = None
+    logd0 = None
+    for it in range(max_iter):
+        ti = time.perf_counter()
+        Pd = scale_plant(P, blocks, fits, nmeas, ncon) if it else P
+        K, gam = step(Pd, nmeas, ncon)
+        cld = _lower_lft(Pd, K, nmeas, ncon)
+        poles = np.linalg.eigvals(np.asarray(cld.A))
+        stable = bool(poles.size == 0 or poles.real.max() < 0)
+        gsweep = float(np.max(_sigma_sweep(cld, vomega))) if stable else np.inf
+        N = _lower_lft(P, K, nmeas, ncon)
+        H = frequency_response(N, omega)
+        mu = mu_analysis(H, blocks, omega, method="complex", lower=True, logd0=logd0)
+        logd0 = mu.logd
+        records.append(
+            DKIterationRecord(
+                iteration=it,
+                gamma=float(gam),
+                gamma_sweep=gsweep,
+                stable=stable,
+                mu_peak=mu.peak,
+                mu_peak_rad_s=mu.peak_omega,
+                mu_lower_peak=mu.lower_peak,
+                d_orders=tuple(0 if f is None else f.order for f in fits),
+                controller_order=int(K.nstates),
+                seconds=time.perf_counter() - ti,
+            )
+        )
+        improved = stable and (best is None or mu.peak < best[1].peak * (1.0 - mu_rtol))
+        if stable and (best is None or mu.peak < best[1].peak):
+            best = (K, mu, it, list(fits))
+        if it > 0 and not improved:
+            break
+        if it + 1 < max_iter:
+            fits, _err = _choose_fits(omega, H, mu, max_d_order, fit_rtol)
+    if best is None:
+        raise RuntimeError("D-K iteration: no K-step gave a stable closed loop")
+    K, mu, ib, bfits = best
+    return DKResult(
+        K=K,
+        mu=mu,
+        iterations=records,
+        best_iteration=ib,
+        fits=bfits,
+        omega=omega,
+        blocks=blocks,
+        seconds=time.perf_counter() - t0,
+    )
+
+
+# ---------------------------------------------------------------------------
+# Reduction
+# ---------------------------------------------------------------------------
+
+
+def _reduced_candidates(K: ct.StateSpace, order: int) -> list[tuple[str, ct.StateSpace]]:
+    out = []
+    for method in ("truncate", "matchdc"):
+        try:
+            Kr = ct.balred(K, order, method=method)
+        except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:  # noqa: PERF203
+            del exc
+            continue
+        except Exception:  # slycot raises its own error types  # noqa: BLE001
+            continue
+        out.append((method, ct.ss(Kr.A, Kr.B, Kr.C, Kr.D)))
+    return out
+
+
+def reduce_controller(
+    P: ct.StateSpace,
+    K: ct.StateSpace,
+    blocks: Sequence[Block],
+    nmeas: int,
+    ncon: int,
+    mu_full: MuResult,
+    *,
+    tol: float = 0.02,
+    min_order: int = 1,
+) -> tuple[ct.StateSpace, MuResult, dict]:
+    """Lowest-order controller whose peak μ stays within ``tol`` of the full one.
+
+    Orders are searched by bisection on ``[min_order, n_K]`` (μ after
+    reduction is not strictly monotone in the order, so the accepted order is
+    the lowest *found* to pass, each pass certified). A candidate passes when
+    ``F_l(P, K_r)`` is stable and its μ upper bound (the full loop's D scales
+    reused, else re-optimized) peaks at most ``(1 + tol) μ_full``.
+
+    Returns
+    -------
+    K_r : control.StateSpace
+    mu_r : MuResult
+        μ analysis of the reduced loop (optimized D scales).
+    info : dict
+        ``order_full``, ``order``, ``method``, ``tried`` (order, method, peak).
+    """
+    blocks = tuple(blocks)
+    lay = _layout(blocks)
+    omega = mu_full.omega
+    target = (1.0 + tol) * mu_full.peak
+    dl = np.exp(mu_full.logd @ lay.er)
+    dr = np.exp(mu_full.logd @ lay.ec)
+    tried: list[tuple[int, str, float]] = []
+    cache: dict[int, tuple[str, ct.StateSpace, float] | None] = {}
+
+    def check(order: int):
+        if order in cache:
+            return cache[order]
+        res = None
+        for method, Kr in _reduced_candidates(K, order):
+            N = _lower_lft(P, Kr, nmeas, ncon)
+            if np.linalg.eigvals(np.asarray(N.A)).real.max() >= 0:
+                tried.append((order, method, np.inf))
+                continue
+            H = frequency_response(N, omega)
+            quick = float(
+                np.max(np.linalg.norm(dl[:, :, None] * H / dr[:, None, :], 2, axis=(1, 2)))
+            )
+            peak = quick
+            if quick > target:
+                peak = mu_analysis(
+                    H, blocks, omega, method="complex", lower=False, logd0=mu_full.logd
+                ).peak
+            tried.append((order, method, peak))
+            if peak <= target and (res is None or peak < res[2]):
+                res = (method, Kr, peak)
+        cache[order] = res
+        return res
+
+    n = int(K.nstates)
+    lo, hi = max(min_order, 0) - 1, n  # lo fails (assumed), hi passes (full K)
+    best = ("full", K, mu_full.peak)
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        r = check(mid)
+        if r is None:
+            lo = mid
+        else:
+            hi, best = mid, r
+    method, Kr, _ = best
+    N = _lower_lft(P, Kr, nmeas, ncon)
+    mu_r = mu_analysis(N, blocks, omega, method="complex", lower=True, logd0=mu_full.logd)
+    info = {"order_full": n, "order": int(Kr.nstates), "method": method, "tried": tried}
+    return Kr, mu_r, info
+
+
+# ---------------------------------------------------------------------------
+# Entry point for `pals synth`
+# ---------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class MuSynthesisReport:
+    """What :func:`synthesize_mu` did (for the controller file)."""
+
+    gamma: tuple[float, ...]
+    """γ of each K-step (on the D-scaled plant)."""
+    gamma_sweep: tuple[float, ...]
+    """Independent σ̄ sweep peak of each scaled closed loop."""
+    mu_peak: tuple[float, ...]
+    """Peak complex μ upper bound of each K-step's closed loop."""
+    mu_peak_rad_s: tuple[float, ...]
+    mu_lower_peak: tuple[float, ...]
+    d_orders: tuple[tuple[int, ...], ...]
+    best_iteration: int
+    order_full: int
+    order_reduced: int
+    reduction_method: str
+    mu_full: float
+    mu_reduced: float
+    mu_mixed_reduced: float | None
+    """Mixed real/complex (AB13MD) μ peak of the reduced loop, if computed."""
+    omega_lo: float
+    omega_hi: float
+    omega_n: int
+    seconds_dk: float
+    seconds_reduction: float
+    blocks: tuple[str, ...]
+
+    def as_dict(self) -> dict[str, object]:
+        """Plain dict (JSON-ready)."""
+        return asdict(self)
+
+
+def synthesize_mu(
+    lep: object | None = None,
+    *,
+    weights: object | None = None,
+    omega: np.ndarray | None = None,
+    max_iter: int = 5,
+    max_d_order: int = 1,
+    mu_rtol: float = 0.005,
+    reduce: bool = True,
+    reduce_tol: float = 0.02,
+    mixed_certificate: bool = False,
+    hinf_step: HinfStep | None = None,
+) -> tuple[ct.StateSpace, MuSynthesisReport]:
+    """PALS-μ: D-K iteration on the paper's uncertain plant, then reduction.
+
+    Parameters
+    ----------
+    lep : LinearEquivalentParams, optional
+        Vehicle parameters (default :func:`pals_mj.linear_equivalent.linear_equivalent`).
+    weights : Weights, optional
+        Plant weights (default ``Weights()``).
+    omega : numpy.ndarray, optional
+        μ grid, default ``default_omega(160)`` (1e-4 … 1e3 rad/s).
+    max_iter, max_d_order, mu_rtol :
+        See :func:`dk_iteration`.
+    reduce : bool
+        Reduce the controller (:func:`reduce_controller`).
+    reduce_tol : float
+        Allowed relative rise of the peak μ by the reduction.
+    mixed_certificate : bool
+        Also compute the mixed real/complex μ (AB13MD) of the final loop.
+    hinf_step : callable, optional
+        H∞ step, default :func:`pals_mj.controllers.hinf.hinf_synthesis`.
+
+    Returns
+    -------
+    K : control.StateSpace
+        Controller ``u = K y`` (11 measurements → 4 ``F_RC^(H)*``), reduced
+        if ``reduce``; the car runs ``implemented_controller(K)``.
+    report : MuSynthesisReport
+    """
+    from pals_mj.controllers.synthesis.hinf import single_threaded_blas
+    from pals_mj.controllers.synthesis.plant import generalized_plant
+    from pals_mj.vehicle.linear_equivalent import linear_equivalent
+
+    lep = linear_equivalent() if lep is None else lep
+    P, st = generalized_plant(lep, uncertain=True, weights=weights)
+    blocks = blocks_from_structure(st)
+    with single_threaded_blas():
+        res = dk_iteration(
+            P,
+            blocks,
+            st.nmeas,
+            st.ncon,
+            omega,
+            hinf_step=hinf_step,
+            max_iter=max_iter,
+            max_d_order=max_d_order,
+            mu_rtol=mu_rtol,
+        )
+        t1 = time.perf_counter()
+        if reduce:
+            Kr, mur, info = reduce_controller(
+                P, res.K, blocks, st.nmeas, st.ncon, res.mu, tol=reduce_tol
+            )
+        else:
+            Kr, mur = res.K, res.mu
+            info = {"order_full": int(res.K.nstates), "order": int(res.K.nstates), "method": "none"}
+        t_red = time.perf_counter() - t1
+        mixed = None
+        if mixed_certificate:
+            mixed = mu_analysis(
+                _lower_lft(P, Kr, st.nmeas, st.ncon),
+                blocks,
+                res.omega,
+                method="mixed",
+                lower=False,
+            ).peak
+    its = res.iterations
+    rep = MuSynthesisReport(
+        gamma=tuple(r.gamma for r in its),
+        gamma_sweep=tuple(r.gamma_sweep for r in its),
+        mu_peak=tuple(r.mu_peak for r in its),
+        mu_peak_rad_s=tuple(r.mu_peak_rad_s for r in its),
+        mu_lower_peak=tuple(r.mu_lower_peak for r in its),
+        d_orders=tuple(r.d_orders for r in its),
+        best_iteration=res.best_iteration,
+        order_full=info["order_full"],
+        order_reduced=info["order"],
+        reduction_method=info["method"],
+        mu_full=res.mu.peak,
+        mu_reduced=mur.peak,
+        mu_mixed_reduced=mixed,
+        omega_lo=float(res.omega[0]),
+        omega_hi=float(res.omega[-1]),
+        omega_n=int(res.omega.size),
+        seconds_dk=res.seconds,
+        seconds_reduction=t_red,
+        blocks=tuple(f"{b.kind}:{b.rows}x{b.cols}" for b in blocks),
+    )
+    return Kr, rep

@@ -1,0 +1,347 @@
+"""H-infinity synthesis: bracketed gamma bisection over fixed-gamma Riccati solves.
+
+``control.hinfsyn`` calls SLICOT SB10AD, whose own gamma iteration starts from
+1e100 and took 14 s (minutes with threaded BLAS) on the paper's 42-state
+plant. Here each trial gamma is one SLICOT SB10FD solve (~10 ms on that
+plant), and a trial counts as *feasible* only if
+
+1. SB10FD returns a controller (both Riccati solutions admissible),
+2. the closed loop ``F_l(P, K)`` (built here, with ``D22``) is stable, and
+3. its H-infinity norm, measured independently of SB10FD by SLICOT AB13DD
+   (``control.norm``, relative tolerance 1e-6), is ``<= gamma``.
+
+Condition 3 is the back-off: near-axis poles and zeros (the 0.001 Hz weights
+of the paper's plant) were seen to make SB10FD "succeed" at a gamma 10-40x
+below the true closed-loop norm; such a gamma is treated as infeasible. The
+bracket ``[lo, hi]`` (lo infeasible, hi feasible) is found by factors of 4 and
+then bisected geometrically until ``hi / lo - 1 <= rtol``. The returned
+controller is the one at ``hi``; a final frequency sweep from 1e-4 rad/s
+(numpy, independent of SLICOT) confirms its norm.
+
+SLICOT runs single-threaded inside :func:`hinf_synthesis`: the bundled
+OpenBLAS is told so at run time through ``threadpoolctl`` (the
+``OPENBLAS_NUM_THREADS`` environment variable only acts if set before the
+library loads, which a library cannot guarantee). On a 2-core machine the
+threaded BLAS is 4-16x slower on these small problems.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass
+
+import control as ct
+import numpy as np
+
+__all__ = [
+    "HinfError",
+    "HinfReport",
+    "hinf_synthesis",
+    "lower_lft",
+    "hinf_norm",
+    "sigma_max_sweep",
+    "single_threaded_blas",
+]
+
+
+class HinfError(RuntimeError):
+    """H-infinity synthesis failed (no feasible gamma in the search range)."""
+
+
+@dataclass(frozen=True)
+class HinfReport:
+    """What a synthesis did, for the controller file and the benchmarks.
+
+    Attributes
+    ----------
+    gamma : float
+        The verified level: SB10FD feasible and the measured norm ``<= gamma``.
+    gamma_lower : float
+        The largest gamma found infeasible (0 if none was tried).
+    closed_loop_norm : float
+        ``||F_l(P, K)||_inf`` by AB13DD.
+    sweep_peak : float
+        Peak of the largest singular value on the sweep grid.
+    sweep_peak_rad_s : float
+        Frequency of that peak (rad/s).
+    rtol : float
+        Bisection tolerance on ``hi / lo - 1``.
+    n_solves : int
+        Number of SB10FD calls.
+    n_backoffs : int
+        Trials where SB10FD succeeded but the measured norm exceeded gamma
+        (or the loop was unstable).
+    max_cl_real_pole : float
+        Largest real part of the closed-loop poles.
+    rcond : tuple of float
+        SB10FD's reciprocal condition numbers at ``gamma``.
+    seconds : float
+        Wall time of the synthesis.
+    order : int
+        Controller order.
+    """
+
+    gamma: float
+    gamma_lower: float
+    closed_loop_norm: float
+    sweep_peak: float
+    sweep_peak_rad_s: float
+    rtol: float
+    n_solves: int
+    n_backoffs: int
+    max_cl_real_pole: float
+    rcond: tuple[float, ...]
+    seconds: float
+    order: int
+
+    def as_dict(self) -> dict[str, object]:
+        """Plain dict (JSON-ready)."""
+        return {k: getattr(self, k) for k in self.__dataclass_fields__}
+
+
+# --------------------------------------------------------------------------- BLAS threads
+@contextlib.contextmanager
+def single_threaded_blas() -> Iterator[list[int]]:
+    """Run the block with every loaded BLAS (numpy's, scipy's, slycot's) on 1 thread.
+
+    Through ``threadpoolctl`` (which finds each loaded OpenBLAS, including
+    slycot's bundled one; the environment variable would act only before a
+    library loads). Yields the thread counts found on entry (restored on exit).
+    Loads slycot first so that its BLAS is among the libraries.
+    """
+    import slycot  # noqa: F401  (loads its OpenBLAS)
+    from threadpoolctl import threadpool_info, threadpool_limits
+
+    before = [int(i["num_threads"]) for i in threadpool_info() if i["user_api"] == "blas"]
+    with threadpool_limits(limits=1, user_api="blas"):
+        yield before
+
+
+# --------------------------------------------------------------------------- closed loop
+def lower_lft(p: ct.StateSpace, k: ct.StateSpace, nmeas: int, ncon: int) -> ct.StateSpace:
+    """``F_l(P, K)``: close the last ``nmeas`` outputs / ``ncon`` inputs of P through K.
+
+    Handles ``D22 != 0`` exactly (``(I - D22 Dk)`` must be invertible).
+    """
+    a, b, c, d = (np.asarray(m, dtype=float) for m in (p.A, p.B, p.C, p.D))
+    ak, bk, ck, dk = (np.asarray(m, dtype=float) for m in (k.A, k.B, k.C, k.D))
+    nw, nz = b.shape[1] - ncon, c.shape[0] - nmeas
+    if k.ninputs != nmeas or k.noutputs != ncon:
+        raise ValueError(
+            f"k must have nmeas = {nmeas} inputs and ncon = {ncon} outputs, "
+            f"got {k.ninputs} and {k.noutputs}"
+        )
+    b1, b2 = b[:, :nw], b[:, nw:]
+    c1, c2 = c[:nz], c[nz:]
+    d11, d12, d21, d22 = d[:nz, :nw], d[:nz, nw:], d[nz:, :nw], d[nz:, nw:]
+    r = np.linalg.inv(np.eye(nmeas) - d22 @ dk)  # y = r (C2 x + D21 w + D22 Ck xk)
+    # y = Yx x + Yk xk + Yw w
+    yx, yk, yw = r @ c2, r @ d22 @ ck, r @ d21
+    # u = Ck xk + Dk y
+    ux, uk, uw = dk @ yx, ck + dk @ yk, dk @ yw
+    acl = np.block([[a + b2 @ ux, b2 @ uk], [bk @ yx, ak + bk @ yk]])
+    bcl = np.vstack([b1 + b2 @ uw, bk @ yw])
+    ccl = np.hstack([c1 + d12 @ ux, d12 @ uk])
+    dcl = d11 + d12 @ uw
+    return ct.ss(acl, bcl, ccl, dcl)
+
+
+def sigma_max_sweep(sys: ct.StateSpace, omega: np.ndarray) -> np.ndarray:
+    """Largest singular value of ``sys(j omega)`` on a grid, by direct solves (numpy only).
+
+    The state matrix is reduced to Hessenberg form once, so each frequency costs
+    one dense solve; independent of SLICOT.
+    """
+    import scipy.linalg as sla
+
+    a, b, c, d = (np.asarray(m, dtype=float) for m in (sys.A, sys.B, sys.C, sys.D))
+    h, q = sla.hessenberg(a, calc_q=True)
+    bq, cq = q.T @ b, c @ q
+    n = a.shape[0]
+    out = np.empty(len(omega))
+    for i, w in enumerate(np.asarray(omega, dtype=float)):
+        g = cq @ np.linalg.solve(1j * w * np.eye(n) - h, bq) + d
+        out[i] = np.linalg.norm(g, 2)
+    return out
+
+
+def hinf_norm(sys: ct.StateSpace) -> float:
+    """H-infinity norm of a stable system by SLICOT AB13DD (``control.linfnorm``, rtol 1e-6)."""
+    gpeak, _fpeak = ct.linfnorm(sys, 1e-6)
+    return float(gpeak)
+
+
+def _check_plant(p: ct.StateSpace, nmeas: int, ncon: int) -> None:
+    if not isinstance(p, ct.StateSpace):
+        raise TypeError(f"P must be a control.StateSpace, got {type(p).__name__}")
+    if not p.isctime():
+        raise ValueError("P must be continuous time (dt = 0)")
+    for name, v, lim in (("nmeas", nmeas, p.noutputs), ("ncon", ncon, p.ninputs)):
+        if not (isinstance(v, (int, np.integer)) and 0 < v < lim):
+            raise ValueError(f"{name} = {v!r} must be an integer in [1, {lim - 1}]")
+    d = np.asarray(p.D)
+    nw, nz = p.ninputs - ncon, p.noutputs - nmeas
+    if nz < ncon or nw < nmeas:
+        raise ValueError(
+            f"P has nz = {nz} costs and nw = {nw} disturbances; need nz >= ncon = {ncon} "
+            f"and nw >= nmeas = {nmeas}"
+        )
+    d12, d21 = d[:nz, nw:], d[nz:, :nw]
+    if np.linalg.matrix_rank(d12) < ncon:
+        raise ValueError(f"D12 ({nz}x{ncon}) must have full column rank {ncon}")
+    if np.linalg.matrix_rank(d21) < nmeas:
+        raise ValueError(
+            f"D21 ({nmeas}x{nw}) must have full row rank {nmeas}: add measurement noise inputs"
+        )
+
+
+def hinf_synthesis(
+    p: ct.StateSpace,
+    nmeas: int,
+    ncon: int,
+    *,
+    rtol: float = 1e-3,
+    gamma_start: float = 1.0,
+    gamma_max: float = 1e12,
+    sweep: np.ndarray | None = None,
+) -> tuple[ct.StateSpace, ct.StateSpace, float, HinfReport]:
+    """Sub-optimal H-infinity controller within ``rtol`` of the optimal gamma.
+
+    Parameters
+    ----------
+    p : control.StateSpace
+        Generalized plant, inputs ``[w, u]``, outputs ``[z, y]`` (controls and
+        measurements last).
+    nmeas, ncon : int
+        Number of measurements ``y`` and controls ``u``.
+    rtol : float, optional
+        Stop when ``gamma_hi / gamma_lo - 1 <= rtol`` (default 1e-3).
+    gamma_start : float, optional
+        First trial gamma of the bracket search.
+    gamma_max : float, optional
+        Give up (``HinfError``) above this gamma.
+    sweep : ndarray, optional
+        Frequencies (rad/s) of the final independent check; default
+        ``logspace(-4, 5, 1500)``.
+
+    Returns
+    -------
+    K : control.StateSpace
+        Controller ``u = K y`` (same order as P).
+    CL : control.StateSpace
+        Closed loop ``F_l(P, K)`` from ``w`` to ``z``.
+    gamma_verified : float
+        The level at which SB10FD succeeded and the independently measured
+        closed-loop norm was ``<= gamma`` (and the loop stable).
+    report : HinfReport
+
+    Examples
+    --------
+    S&P Example 2.11 (mixed sensitivity), gamma_min = 1.37:
+
+    >>> import control as ct
+    >>> s = ct.tf("s")
+    >>> g = 200 / (10 * s + 1) / (0.05 * s + 1) ** 2
+    >>> p = ct.augw(g, (s / 1.5 + 10) / (s + 1e-3), ct.tf(1, 1))
+    >>> K, CL, gam, rep = hinf_synthesis(p, 1, 1)
+    >>> round(gam, 2)
+    1.37
+    """
+    import slycot
+
+    _check_plant(p, nmeas, ncon)
+    if not (np.isfinite(rtol) and 1e-8 <= rtol <= 0.5):
+        raise ValueError(f"rtol = {rtol!r} must be in [1e-8, 0.5]")
+    if not (np.isfinite(gamma_start) and 0 < gamma_start < gamma_max):
+        raise ValueError(f"gamma_start = {gamma_start!r} must be in (0, gamma_max = {gamma_max})")
+    omega = np.logspace(-4, 5, 1500) if sweep is None else np.asarray(sweep, dtype=float)
+    a, b, c, d = (np.asarray(m, dtype=float) for m in (p.A, p.B, p.C, p.D))
+    n, m, np_ = a.shape[0], b.shape[1], c.shape[0]
+    nw, nz = m - ncon, np_ - nmeas
+    # Scale measurements and controls so that the rows of D21 and the columns
+    # of D12 have unit norm (SB10PD's rank tests compare singular values of
+    # D12, D21 with sqrt(eps)); K is unscaled afterwards: u = S_u K_s S_y y.
+    s_y = 1.0 / np.linalg.norm(d[nz:, :nw], axis=1)
+    s_u = 1.0 / np.linalg.norm(d[:nz, nw:], axis=0)
+    bs, cs, ds = b.copy(), c.copy(), d.copy()
+    bs[:, nw:] *= s_u
+    ds[:, nw:] *= s_u
+    cs[nz:] *= s_y[:, None]
+    ds[nz:] *= s_y[:, None]
+    t0 = time.perf_counter()
+    stats = {"solves": 0, "backoffs": 0}
+
+    def trial(gam: float):
+        stats["solves"] += 1
+        try:
+            ak, bk, ck, dk, rcond = slycot.sb10fd(n, m, np_, ncon, nmeas, gam, a, bs, cs, ds)
+        except (ValueError, ArithmeticError, slycot.exceptions.SlycotError):
+            return None
+        bk = bk * s_y[None, :]
+        ck = s_u[:, None] * ck
+        dk = s_u[:, None] * dk * s_y[None, :]
+        k = ct.ss(ak, bk, ck, dk)
+        cl = lower_lft(p, k, nmeas, ncon)
+        poles = np.linalg.eigvals(np.asarray(cl.A))
+        if poles.size and poles.real.max() >= 0:
+            stats["backoffs"] += 1
+            return None
+        nrm = hinf_norm(cl)
+        if not nrm <= gam:
+            stats["backoffs"] += 1
+            return None
+        return k, cl, nrm, tuple(float(x) for x in np.ravel(rcond)), float(poles.real.max())
+
+    with single_threaded_blas():
+        lo, hi, best = 0.0, gamma_start, trial(gamma_start)
+        if best is None:
+            while best is None:
+                lo, hi = hi, hi * 4.0
+                if hi > gamma_max:
+                    raise HinfError(
+                        f"no feasible gamma <= gamma_max = {gamma_max:g} "
+                        f"({stats['solves']} SB10FD solves, {stats['backoffs']} back-offs)"
+                    )
+                best = trial(hi)
+        else:
+            while True:
+                cand = trial(hi / 4.0)
+                if cand is None:
+                    lo = hi / 4.0
+                    break
+                hi, best = hi / 4.0, cand
+                if hi < 1e-12:
+                    lo = 0.0
+                    break
+        while lo > 0 and hi / lo - 1.0 > rtol:
+            mid = float(np.sqrt(lo * hi))
+            cand = trial(mid)
+            if cand is None:
+                lo = mid
+            else:
+                hi, best = mid, cand
+        k, cl, nrm, rcond, maxre = best
+        sv = sigma_max_sweep(cl, omega)
+    ipk = int(np.argmax(sv))
+    if sv[ipk] > hi * (1.0 + 1e-6):
+        raise HinfError(
+            f"frequency sweep peak {sv[ipk]:.6g} at {omega[ipk]:.3g} rad/s exceeds the "
+            f"verified gamma {hi:.6g}: AB13DD missed the peak"
+        )
+    rep = HinfReport(
+        gamma=float(hi),
+        gamma_lower=float(lo),
+        closed_loop_norm=nrm,
+        sweep_peak=float(sv[ipk]),
+        sweep_peak_rad_s=float(omega[ipk]),
+        rtol=float(rtol),
+        n_solves=stats["solves"],
+        n_backoffs=stats["backoffs"],
+        max_cl_real_pole=maxre,
+        rcond=rcond,
+        seconds=time.perf_counter() - t0,
+        order=int(k.nstates),
+    )
+    return k, cl, float(hi), rep

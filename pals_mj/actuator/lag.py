@@ -1,0 +1,40 @@
+"""The PALS actuator chain between a controller's torque demand and the rocker.
+
+Zero d-axis current control makes the low-speed-shaft torque T = K_e*G*i_q; the
+closed q-axis current loop is approximated as a first-order lag (25 Hz, from the
+paper's draft), followed by the peak torque limit. The rotor inertia is in the
+MJCF as rocker armature. The PMSM electrical model and battery power are the
+actuator-chain issue; this class is where they plug in.
+"""
+
+from __future__ import annotations
+
+import math
+
+from pals_mj.vehicle.params import ActuatorParams
+
+__all__ = ["RockerActuators"]
+
+
+class RockerActuators:
+    """Four rocker torque loops: first-order lag then saturation."""
+
+    def __init__(self, params: ActuatorParams, dt: float):
+        self.p = params
+        self.alpha = 1.0 - math.exp(-2.0 * math.pi * params.torque_bandwidth_Hz * dt)
+        self.torque = [0.0] * 4
+        self.demand = [0.0] * 4
+
+    def reset(self) -> None:
+        self.torque = [0.0] * 4
+        self.demand = [0.0] * 4
+
+    def set_demand(self, demand) -> None:
+        lim = self.p.peak_torque_Nm
+        self.demand = [min(lim, max(-lim, float(x))) for x in demand]
+
+    def step(self) -> list[float]:
+        """Advance the lag by one physics step; return delivered torques (N m)."""
+        a = self.alpha
+        self.torque = [t + a * (r - t) for t, r in zip(self.torque, self.demand, strict=True)]
+        return self.torque

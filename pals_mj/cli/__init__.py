@@ -1,0 +1,39 @@
+"""The ``pals`` command: one entry point, one module per subcommand.
+
+Each subcommand module exposes ``add_arguments(parser)`` and ``main(args) -> int``;
+modules are imported only when their subcommand runs, so ``pals --help`` is fast.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+SUBCOMMANDS: dict[str, tuple[str, str]] = {
+    "run": ("pals_mj.cli.run", "simulate one scenario and write time series + metrics"),
+    "synth": ("pals_mj.cli.synth", "synthesize H-infinity / mu controllers"),
+    "view": ("pals_mj.cli.view", "open a rerun recording in the viewer"),
+    "render": ("pals_mj.cli.render", "render a run to MP4 offscreen"),
+}
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="pals", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+    argv = sys.argv[1:] if argv is None else argv
+    for name, (_mod, help_) in SUBCOMMANDS.items():
+        sub.add_parser(name, help=help_, add_help=False)
+    # Parse only the subcommand name first, then let its module define the rest.
+    if not argv or argv[0] in ("-h", "--help") or argv[0] not in SUBCOMMANDS:
+        parser.parse_args(argv[:1] if argv else argv)
+    name = argv[0]
+    module = importlib.import_module(SUBCOMMANDS[name][0])
+    sp = argparse.ArgumentParser(prog=f"pals {name}", description=SUBCOMMANDS[name][1])
+    module.add_arguments(sp)
+    args = sp.parse_args(argv[1:])
+    return int(module.main(args) or 0)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,72 @@
+"""``pals render RUN_DIR``: an MP4 of a saved run, rendered offscreen (EGL).
+
+``MUJOCO_GL`` is set to ``egl`` here, when unset, before anything imports mujoco.
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import argparse  # noqa: E402
+import sys  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+__all__ = ["add_arguments", "main"]
+
+EXIT_BAD_INPUT = 2
+EXIT_NO_BACKEND = 3
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """Arguments of ``pals render``."""
+    p.add_argument("run_dir", metavar="RUN_DIR", help="a run folder written by `pals run --out`")
+    p.add_argument("--out", default=None, metavar="FILE.mp4",
+                   help="output video (default RUN_DIR/video.mp4, or "
+                        "RUN_DIR/side_by_side.mp4 with --side-by-side)")
+    p.add_argument("--side-by-side", default=None, metavar="OTHER_RUN_DIR",
+                   help="a second run (same road, e.g. another controller) shown on the right")
+    p.add_argument("--preset", default="fast", choices=("fast", "pretty"),
+                   help="fast: no shadows/reflections/skybox/MSAA; pretty: all of them "
+                        "(default fast)")
+    p.add_argument("--width", type=int, default=640, help="pane width in pixels (default 640)")
+    p.add_argument("--height", type=int, default=480, help="height in pixels (default 480)")
+    p.add_argument("--fps", type=float, default=30.0, help="frames per second (default 30)")
+    p.add_argument("--t-end", type=float, default=None, help="stop at this time (s)")
+    p.add_argument("--distance", type=float, default=None, help="camera distance (m)")
+    p.add_argument("--azimuth", type=float, default=None,
+                   help="camera azimuth (deg; -90 = left side view)")
+    p.add_argument("--elevation", type=float, default=None, help="camera elevation (deg)")
+    p.add_argument("--quiet", action="store_true", help="no progress output")
+
+
+def main(args: argparse.Namespace) -> int:
+    """Run ``pals render``; returns the exit status."""
+    from pals_mj.viz.render import CameraSpec, RenderBackendError, render_run
+
+    run_dir = Path(args.run_dir)
+    out = Path(args.out) if args.out else run_dir / (
+        "side_by_side.mp4" if args.side_by_side else "video.mp4")
+    cam = {}
+    for key, val in (("distance_m", args.distance), ("azimuth_deg", args.azimuth),
+                     ("elevation_deg", args.elevation)):
+        if val is not None:
+            cam[key] = val
+    try:
+        info = render_run(
+            run_dir, out, width=args.width, height=args.height, fps=args.fps,
+            preset=args.preset, side_by_side_with=args.side_by_side,
+            camera=CameraSpec(**cam), t_end=args.t_end,
+        )
+    except RenderBackendError as e:
+        print(f"pals render: {e}", file=sys.stderr)
+        return EXIT_NO_BACKEND
+    except (FileNotFoundError, ValueError, KeyError) as e:
+        print(f"pals render: error: {e}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    if not args.quiet:
+        print(f"pals render: {info.frames} frames {info.width}x{info.height} at {info.fps:g} fps "
+              f"({args.preset}) in {info.wall_s:.1f} s ({info.render_fps:.0f} frames/s) -> "
+              f"{info.path}", file=sys.stderr)
+    return 0

@@ -1,0 +1,106 @@
+"""``pals synth``: synthesize the robust controllers and write controller files.
+
+Thin: parses, then calls :mod:`pals_mj.controllers.synthesis.pipeline` (H-inf on
+the nominal plant, D-K mu on the uncertain one) and
+:mod:`pals_mj.controllers.synthesis.report`. ``--assets`` writes into the
+package's ``assets`` folder, which is how the shipped defaults are made; the
+synthesis is deterministic, so rerunning it regenerates the shipped files (a
+test checks this). ``--kind all`` writes both ``hinf.json`` and ``mu.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from pals_mj.controllers.io import save_controller
+from pals_mj.controllers.synthesis.pipeline import (
+    MEAS_UNITS,
+    synthesize_hinf_controller,
+    synthesize_mu_controller,
+)
+from pals_mj.controllers.synthesis.report import mu_certificates, plot_mu, plot_sigma
+
+__all__ = [
+    "add_arguments", "main", "synthesize_hinf_controller", "synthesize_mu_controller",
+    "MEAS_UNITS", "mu_certificates",
+]
+
+
+def _assets_dir() -> Path:
+    from importlib import resources
+
+    return Path(str(resources.files("pals_mj.assets")))
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options of ``pals synth``."""
+    parser.add_argument(
+        "--kind",
+        choices=("hinf", "mu", "all"),
+        default="hinf",
+        help="which controller(s) to synthesize (default hinf)",
+    )
+    where = parser.add_mutually_exclusive_group()
+    where.add_argument(
+        "--out-dir",
+        type=Path,
+        default=Path("."),
+        help="folder for <kind>.json (default: current folder)",
+    )
+    where.add_argument(
+        "--assets", action="store_true", help="write into the package assets (the shipped defaults)"
+    )
+    parser.add_argument(
+        "--rtol",
+        type=float,
+        default=1e-3,
+        help="relative tolerance of the gamma bisection (default 1e-3)",
+    )
+    parser.add_argument(
+        "--report",
+        action="store_true",
+        help="also plot the closed-loop singular values (<kind>_sigma.png) and the "
+        "robust-performance mu of each synthesized closed loop on the uncertain plant "
+        "(mu_report.png)",
+    )
+
+
+def main(args: argparse.Namespace) -> int:
+    """Run ``pals synth``; returns the exit status."""
+    out = _assets_dir() if args.assets else Path(args.out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    synthesized: dict[str, object] = {}
+    kinds = ("hinf", "mu") if args.kind == "all" else (args.kind,)
+    if "hinf" in kinds:
+        cf, extra = synthesize_hinf_controller(rtol=args.rtol)
+        path = save_controller(out / "hinf.json", cf)
+        rep = cf.report["hinf"]
+        print(
+            f"hinf: gamma = {cf.report['gamma']:.6g} (lower {rep['gamma_lower']:.6g}), "
+            f"||CL|| = {rep['closed_loop_norm']:.6g}, order {cf.report['order_implemented']}, "
+            f"{rep['n_solves']} SB10FD solves, {rep['seconds']:.2f} s -> {path}"
+        )
+        synthesized["PALS-Hinf"] = extra["K"]
+        if args.report:
+            plot_sigma(extra["CL"], out / "hinf_sigma.png", cf.report["gamma"])
+    if "mu" in kinds:
+        print("mu: D-K iteration (about half a minute)...", flush=True)
+        cf, extra = synthesize_mu_controller()
+        path = save_controller(out / "mu.json", cf)
+        rep = extra["report"]
+        per_it = ", ".join(f"{m:.4g}" for m in rep.mu_peak)
+        print(
+            f"mu: peak mu per K-step [{per_it}], reduced order {rep.order_full} -> "
+            f"{rep.order_reduced} (mu {rep.mu_reduced:.5g}), "
+            f"{rep.seconds_dk + rep.seconds_reduction:.1f} s -> {path}"
+        )
+        synthesized["PALS-mu"] = extra["K"]
+    if args.report:
+        res = mu_certificates(synthesized)
+        plot_mu(res, out / "mu_report.png")
+        for label, r in res.items():
+            print(f"report: {label} robust-performance mu peak {r.peak:.5g} at "
+                  f"{r.peak_omega:.4g} rad/s -> {out / 'mu_report.png'}")
+    return 0
+

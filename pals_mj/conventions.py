@@ -1,0 +1,112 @@
+"""The contracts every room shares: corner order, signs, and array layouts by name.
+
+Corner order everywhere: FL, FR, RL, RR (indices 0..3), as in the paper.
+
+Signs (ISO 8855, docs/model.md): X forward, Y left, Z up; pitch θ positive nose
+down, roll φ positive left side up; suspension deflection Δl_s and tire
+deflection Δl_t positive in compression; a positive rocker torque extends the
+suspension, ``T_RC = β F_RC`` (paper eq. 1-2 and Section II-B).
+
+Array layouts shared by compiled kernels are defined here once, by name:
+
+* the **signal row** that the sensing kernel fills every control step and the
+  log stores (:data:`SCALAR_SIGNALS`, then :data:`CORNER_SIGNALS` with four
+  columns each): :data:`COLUMNS` maps a name to its column or slice;
+* the **force-element output row** per corner (:data:`OUT_FRC`, ``OUT_*``),
+  written by the force kernel and read by the sensing kernel;
+* the **force-sensor block** the force kernel reads (:data:`FORCE_SENSOR_FIELDS`
+  per corner, then the strut velocities at :data:`STRUT_VEL_OFFSET`).
+
+No module indexes another's arrays by a literal offset: it imports the name.
+"""
+
+from __future__ import annotations
+
+import math
+
+__all__ = [
+    "CORNERS",
+    "SCALAR_SIGNALS",
+    "CORNER_SIGNALS",
+    "COLUMNS",
+    "N_COLUMNS",
+    "OUT_FRC",
+    "OUT_FRC_START",
+    "OUT_FN",
+    "OUT_FX",
+    "OUT_FY",
+    "OUT_DELTA",
+    "OUT_CX",
+    "OUT_CY",
+    "OUT_CZ",
+    "OUT_DAMPER",
+    "N_OUT",
+    "FORCE_SENSOR_FIELDS",
+    "FORCE_SENSOR_STRIDE",
+    "STRUT_VEL_OFFSET",
+    "strut_vel_slice",
+    "quat_to_rpy",
+]
+
+CORNERS: tuple[str, str, str, str] = ("FL", "FR", "RL", "RR")
+
+# --------------------------------------------------------------- signal row
+SCALAR_SIGNALS: tuple[str, ...] = (
+    "x", "speed", "heave", "heave_vel", "heave_acc", "pitch", "roll", "yaw", "pitch_rate",
+    "roll_rate", "yaw_rate", "pitch_acc", "roll_acc", "lateral_acc", "longitudinal_acc",
+    "drive_torque", "loop_gap",
+)
+CORNER_SIGNALS: tuple[str, ...] = (
+    "susp_defl", "tire_defl", "tire_load", "tire_fx", "tire_fy", "rocker_angle",
+    "torque_demand", "rocker_torque", "damper_force", "strut_vel", "road_height", "beta",
+)
+
+
+def _columns() -> dict[str, slice | int]:
+    cols: dict[str, slice | int] = {}
+    for i, n in enumerate(SCALAR_SIGNALS):
+        cols[n] = i
+    base = len(SCALAR_SIGNALS)
+    for j, n in enumerate(CORNER_SIGNALS):
+        cols[n] = slice(base + 4 * j, base + 4 * j + 4)
+    return cols
+
+
+#: Column (int) or columns (slice of 4) of each signal in a row.
+COLUMNS: dict[str, slice | int] = _columns()
+N_COLUMNS: int = len(SCALAR_SIGNALS) + 4 * len(CORNER_SIGNALS)
+
+# ------------------------------------------------- force-element output row
+OUT_FRC_START = 0
+OUT_FRC = slice(OUT_FRC_START, OUT_FRC_START + 6)
+"""World force and torque about the wheel centre (the body's ``xfrc_applied``)."""
+OUT_FN, OUT_FX, OUT_FY, OUT_DELTA, OUT_CX, OUT_CY, OUT_CZ, OUT_DAMPER = range(6, 14)
+"""Tire normal, longitudinal, lateral force (N); tire deflection (m); contact
+point x, y, z (m, world); damper force (N, positive resists extension)."""
+N_OUT = 14
+
+# ------------------------------------------------------- force-sensor block
+FORCE_SENSOR_FIELDS: tuple[str, ...] = ("wheel_pos", "wheel_axis", "wheel_linvel",
+                                        "wheel_angvel")
+"""Per-corner sensors the force kernel reads (3 values each), in this order."""
+FORCE_SENSOR_STRIDE: int = 3 * len(FORCE_SENSOR_FIELDS)
+"""Values per corner in the force-sensor block (12)."""
+STRUT_VEL_OFFSET: int = 4 * FORCE_SENSOR_STRIDE
+"""Index of the first strut velocity (FL) in the force-sensor block (48)."""
+
+
+def strut_vel_slice() -> slice:
+    """The four strut velocities in the force-sensor block."""
+    return slice(STRUT_VEL_OFFSET, STRUT_VEL_OFFSET + 4)
+
+
+# ---------------------------------------------------------------- attitude
+def quat_to_rpy(w: float, x: float, y: float, z: float) -> tuple[float, float, float]:
+    """MuJoCo quaternion (w, x, y, z) -> ISO roll, pitch, yaw (Z-Y-X intrinsic), rad.
+
+    Plain scalar code: the sensing kernel compiles this same function with numba.
+    """
+    roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+    pitch = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
+    yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    return roll, pitch, yaw

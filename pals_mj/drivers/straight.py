@@ -1,0 +1,79 @@
+"""The driver: speed loop on the drive torque and path following on the steering.
+
+Part of the test rig, not a suspension controller: it sees the chassis pose and
+speed and writes the total drive torque and the steering-rack target. Straight
+runs follow the line y = y_ref: on the kinematic bicycle (y'' = v^2 delta / L)
+the steering law ``delta = -(L/v^2)(2 zeta w v psi + w^2 (y - y_ref))`` places
+the lateral closed loop at natural frequency ``w`` and damping ``zeta``, well
+below the yaw dynamics. (Pure pursuit with a short look-ahead oscillated at
+100 km/h.) Manoeuvres can subclass and override ``step``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from pals_mj.vehicle.params import check_range
+
+__all__ = ["DriverParams", "StraightLineDriver", "Driver"]
+
+
+@dataclass(frozen=True, kw_only=True)
+class DriverParams:
+    speed_kp_Nm_per_mps: float = 1500.0
+    """Total drive torque per m/s of speed error (N m s/m)."""
+    speed_ki_Nm_per_m: float = 750.0
+    lateral_bandwidth_rad_s: float = 1.0
+    lateral_damping: float = 1.0
+    min_speed_m_per_s: float = 3.0
+    """Below this speed the steering law uses this speed (gains stay bounded)."""
+    steering_arm_m: float = 0.14
+    """Rack travel per radian of road-wheel angle (m/rad): the tie-rod's lever about
+    the kingpin (hardpoints tierod_outer x); positive rack travel steers right."""
+    max_rack_m: float = 0.075
+    """Largest rack travel the driver commands (m), inside the rack's own travel."""
+
+    def __post_init__(self) -> None:
+        check_range("speed_kp_Nm_per_mps", self.speed_kp_Nm_per_mps, 0.0, 1e6)
+        check_range("speed_ki_Nm_per_m", self.speed_ki_Nm_per_m, 0.0, 1e6)
+        check_range("lateral_bandwidth_rad_s", self.lateral_bandwidth_rad_s, 0.0, 20.0,
+                    lo_open=True)
+        check_range("lateral_damping", self.lateral_damping, 0.0, 10.0, lo_open=True)
+        check_range("min_speed_m_per_s", self.min_speed_m_per_s, 0.0, 50.0, lo_open=True)
+        check_range("steering_arm_m", self.steering_arm_m, 0.0, 1.0, lo_open=True)
+        check_range("max_rack_m", self.max_rack_m, 0.0, 0.5, lo_open=True)
+
+
+class StraightLineDriver:
+    """Speed PI + lateral path following of a straight line.
+
+    A :class:`~pals_mj.interface.Driver`.
+    """
+
+    def __init__(self, params: DriverParams, wheelbase_m: float, speed_target_m_per_s: float,
+                 y_ref_m: float = 0.0):
+        self.p = params
+        self.wheelbase = wheelbase_m
+        self.v_target = speed_target_m_per_s
+        self.y_ref = y_ref_m
+        self.integral = 0.0
+
+    def reset(self) -> None:
+        self.integral = 0.0
+
+    def step(self, dt: float, x: float, y: float, yaw: float, speed: float) -> tuple[float, float]:
+        """Return (total drive torque N m, rack target m)."""
+        p = self.p
+        err = self.v_target - speed
+        self.integral += err * dt
+        torque = p.speed_kp_Nm_per_mps * err + p.speed_ki_Nm_per_m * self.integral
+        v = max(p.min_speed_m_per_s, abs(speed))
+        w, z = p.lateral_bandwidth_rad_s, p.lateral_damping
+        delta = -(self.wheelbase / v**2) * (2 * z * w * v * yaw + w * w * (y - self.y_ref))
+        rack = -delta * p.steering_arm_m
+        rack = max(-p.max_rack_m, min(p.max_rack_m, rack))
+        return torque, rack
+
+
+Driver = StraightLineDriver
+"""The name before the structure move (kept)."""

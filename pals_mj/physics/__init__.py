@@ -1,0 +1,1 @@
+"""Force elements written every physics step: tires, dampers, drive (the force kernel)."""

@@ -1,0 +1,241 @@
+"""Force elements written every physics step: tires, nonlinear dampers, drive.
+
+Called between ``mj_step1`` (positions, velocities and their sensors are
+current) and ``mj_step2`` (actuation, acceleration, integration). The per-corner
+math is one scalar function, :func:`corner_forces`, compiled with numba for the
+heightfield and flat roads (the road query :func:`pals_mj.roads.surface_query`
+is compiled into the same kernel) and called as plain Python for any other
+:class:`RoadSurface` a user supplies. See BENCHMARKS.md for what this buys.
+
+Tire (per wheel, point contact under the wheel centre, see docs/model.md):
+
+* radial: ``F_n = k_t*delta + c_t*delta_dot`` for ``delta > 0`` and ``F_n >= 0``
+  (lift-off), ``delta = r0 - (W - p_c).n``; road height and slope come from the
+  road surface query, the one source of road height;
+* slip: Magic Formula (Pacejka) of the transient slips of a relaxation-length
+  tread model ``du/dt = -V_s - |V_x| u / sigma`` (well posed at stand-still),
+  friction ellipse for combined slip, rolling resistance.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol
+
+import mujoco
+import numba
+import numpy as np
+
+from pals_mj.conventions import (
+    FORCE_SENSOR_STRIDE,
+    N_OUT,
+    OUT_CX,
+    OUT_CZ,
+    OUT_DAMPER,
+    OUT_DELTA,
+    OUT_FN,
+    OUT_FRC,
+    OUT_FRC_START,
+    OUT_FX,
+    OUT_FY,
+    STRUT_VEL_OFFSET,
+    strut_vel_slice,
+)
+from pals_mj.physics.damper import damper_force
+from pals_mj.physics.tire import corner_forces, tire_parameter_vector
+from pals_mj.roads.heightfield import Heightfield, OutsideHeightfieldError, surface_query
+from pals_mj.vehicle import names
+from pals_mj.vehicle.params import VehicleParams, check_range
+
+__all__ = ["RoadSurface", "FlatSurface", "ForceOptions", "ForceElements", "corner_forces",
+           "damper_force"]
+
+
+class RoadSurface(Protocol):
+    """Road height query: the one source of road height for the tires."""
+
+    def height_and_slope(self, x: float, y: float) -> tuple[float, float, float]:
+        """Height h (m) and slopes dh/dx, dh/dy at world (x, y)."""
+        ...
+
+
+class FlatSurface:
+    """Flat ground at z = 0."""
+
+    def height_and_slope(self, x: float, y: float) -> tuple[float, float, float]:
+        return 0.0, 0.0, 0.0
+
+
+@dataclass(frozen=True, kw_only=True)
+class ForceOptions:
+    """Switches for the force elements (tests turn parts off)."""
+
+    dampers: bool = True
+    tire_damping: bool = True
+    slip_forces: bool = True
+    rolling_resistance: float = 0.008
+    """Rolling resistance coefficient (-)."""
+    low_speed_m_per_s: float = 3.0
+    """Below this speed the tread-deflection damping fades in."""
+
+    def __post_init__(self) -> None:
+        for n in ("dampers", "tire_damping", "slip_forces"):
+            if not isinstance(getattr(self, n), bool):
+                raise TypeError(f"{n} = {getattr(self, n)!r} must be True or False")
+        check_range("rolling_resistance", self.rolling_resistance, 0.0, 0.1)
+        check_range("low_speed_m_per_s", self.low_speed_m_per_s, 0.0, 20.0, lo_open=True)
+
+
+_corner_jit = numba.njit(cache=True)(corner_forces)
+_damper_jit = numba.njit(cache=True)(damper_force)
+_surface_jit = numba.njit(cache=True)(surface_query)
+
+
+@numba.njit(cache=True)
+def _apply_kernel(sensordata, sidx, table, nrow, ncol, x0, y0, dx, dy, flat, P, tread, dt,
+                  out, dampers, use_dampers, xfrc, wheel_ids, ctrl, damper_ids, drive_ids,
+                  drive_tq):
+    """All four corners on a heightfield (or flat ground); returns -1 or a wheel off the road."""
+    s = np.empty(sidx.shape[0])
+    for k in range(sidx.shape[0]):
+        s[k] = sensordata[sidx[k]]
+    bad = -1
+    for i in range(4):
+        if flat:
+            h = hx = hy = 0.0
+        else:
+            o = FORCE_SENSOR_STRIDE * i
+            h, hx, hy, ok = _surface_jit(table, nrow, ncol, x0, y0, dx, dy, s[o], s[o + 1])
+            if not ok:
+                bad = i
+                continue
+        _corner_jit(s, i, h, hx, hy, P, tread, dt, out)
+        for k in range(6):
+            xfrc[wheel_ids[i], k] = out[i, OUT_FRC_START + k]
+    for i in range(4):
+        f = 0.0
+        if use_dampers:
+            f = _damper_jit(s[STRUT_VEL_OFFSET + i], dampers[i, 0], dampers[i, 1], dampers[i, 2])
+        out[i, OUT_DAMPER] = f
+        ctrl[damper_ids[i]] = -f
+        ctrl[drive_ids[i]] = 0.25 * drive_tq
+    return bad
+
+
+class ForceElements:
+    """Tires, dampers and drive torque of the car; owns the tread states."""
+
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        vp: VehicleParams,
+        road: RoadSurface,
+        options: ForceOptions | None = None,
+    ):
+        self.m = model
+        self.vp = vp
+        self.road = road
+        self.opt = opt = options or ForceOptions()
+        t = vp.tire
+        self.P = tire_parameter_vector(
+            t, tire_damping=opt.tire_damping, slip_forces=opt.slip_forces,
+            rolling_resistance=opt.rolling_resistance, low_speed_m_per_s=opt.low_speed_m_per_s)
+        self.kt = t.stiffness_N_per_m
+        self.dampers = np.array(
+            [[c.c_low_Ns_per_m, c.c_high_Ns_per_m, c.v_knee_m_per_s]
+             for c in (vp.axle(i).damper for i in range(4))]
+        )
+        self.wheel_body = np.array([model.body(n).id for n in names.WHEEL_BODIES])
+        self.damper_act = np.array([model.actuator(n).id for n in names.DAMPERS])
+        self.drive_act = np.array([model.actuator(n).id for n in names.DRIVES])
+        adr = []
+        for n in names.FORCE_SENSORS:
+            s = model.sensor(n)
+            adr.extend(range(int(s.adr[0]), int(s.adr[0]) + int(s.dim[0])))
+        self.sensor_idx = np.array(adr, dtype=np.int64)
+        self.tread = np.zeros((4, 2))  # longitudinal, lateral tread deflection (m)
+        self.out = np.zeros((4, N_OUT))
+        self.drive_torque_Nm = 0.0
+        if isinstance(road, Heightfield):
+            self._surface = road.surface_table()
+            self._table = np.frombuffer(self._surface[0], dtype=np.float64)
+            self._flat = False
+        elif isinstance(road, FlatSurface):
+            self._surface = (None, 2, 2, 0.0, 0.0, 1.0, 1.0)
+            self._table = np.zeros(4)
+            self._flat = True
+        else:
+            self._surface = None  # a user's surface: plain-Python path
+
+    @property
+    def strut_vel_sensor_idx(self) -> np.ndarray:
+        """``sensordata`` indices of the four strut velocities (corner order)."""
+        return self.sensor_idx[strut_vel_slice()]
+
+    # Last computed values (views of one row each, corner order FL..RR).
+    @property
+    def normal_force(self) -> np.ndarray:
+        return self.out[:, OUT_FN]
+
+    @property
+    def fx(self) -> np.ndarray:
+        return self.out[:, OUT_FX]
+
+    @property
+    def fy(self) -> np.ndarray:
+        return self.out[:, OUT_FY]
+
+    @property
+    def deflection(self) -> np.ndarray:
+        return self.out[:, OUT_DELTA]
+
+    @property
+    def damper_force(self) -> np.ndarray:
+        return self.out[:, OUT_DAMPER]
+
+    @property
+    def contact(self) -> np.ndarray:
+        """Contact points (4, 3), world (m)."""
+        return self.out[:, OUT_CX : OUT_CZ + 1]
+
+    def reset(self) -> None:
+        self.tread[:] = 0.0
+
+    def apply(self, d: mujoco.MjData, dt: float) -> None:
+        """Compute and write all force elements for the current state."""
+        if self._surface is None:
+            self._apply_python(d, dt)
+            return
+        _, nrow, ncol, x0, y0, dx, dy = self._surface
+        bad = _apply_kernel(
+            d.sensordata, self.sensor_idx, self._table, nrow, ncol, x0, y0, dx, dy,
+            self._flat, self.P, self.tread, dt, self.out, self.dampers, self.opt.dampers,
+            d.xfrc_applied, self.wheel_body, d.ctrl, self.damper_act, self.drive_act,
+            self.drive_torque_Nm,
+        )
+        if bad >= 0:
+            o = FORCE_SENSOR_STRIDE * bad
+            x = float(d.sensordata[self.sensor_idx[o]])
+            y = float(d.sensordata[self.sensor_idx[o + 1]])
+            self.road.height_and_slope(x, y)  # raises the road's own error with the ranges
+            raise OutsideHeightfieldError(f"wheel {bad} left the road at x={x}, y={y}")
+
+    def _apply_python(self, d: mujoco.MjData, dt: float) -> None:
+        s = d.sensordata[self.sensor_idx]
+        for i in range(4):
+            o = FORCE_SENSOR_STRIDE * i
+            h, hx, hy = self.road.height_and_slope(float(s[o]), float(s[o + 1]))
+            corner_forces(s, i, h, hx, hy, self.P, self.tread, dt, self.out)
+        d.xfrc_applied[self.wheel_body] = self.out[:, OUT_FRC]
+        for i in range(4):
+            c = self.dampers[i]
+            f = (damper_force(float(s[STRUT_VEL_OFFSET + i]), c[0], c[1], c[2])
+                 if self.opt.dampers else 0.0)
+            self.out[i, OUT_DAMPER] = f
+            d.ctrl[self.damper_act[i]] = -f
+            d.ctrl[self.drive_act[i]] = 0.25 * self.drive_torque_Nm
+
+    def tire_potential_energy(self) -> float:
+        """Elastic energy stored in the radial tire springs (J), for energy checks."""
+        dl = np.maximum(self.deflection, 0.0)
+        return float(0.5 * self.kt * np.sum(dl * dl))

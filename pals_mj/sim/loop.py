@@ -1,0 +1,257 @@
+"""The simulation loop: plant, force elements, sensors, a driver and one controller.
+
+Physics step (``physics_dt_s``)::
+
+    mj_step1 -> force elements (tires, dampers, drive) + actuator chain -> mj_step2
+
+Control step (every ``control_dt_s``, an integer number of physics steps):
+sensing -> ``controller.step`` -> torque demands; the driver; logging; the
+divergence guard. The plant knows nothing of the controller beyond the
+:class:`pals_mj.interface.Controller` protocol, and imports none: the caller
+passes one in (``pals_mj.scenario.run_scenario`` takes it from the registry).
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from pals_mj.actuator.lag import RockerActuators
+from pals_mj.conventions import COLUMNS, N_COLUMNS
+from pals_mj.drivers.straight import StraightLineDriver
+from pals_mj.interface import Controller, Driver, Measurements
+from pals_mj.physics.forces import FlatSurface, ForceElements, RoadSurface
+from pals_mj.sim.config import SimConfig
+from pals_mj.sim.guard import DivergenceGuard, SimulationDiverged
+from pals_mj.sim.launch import settle_and_launch
+from pals_mj.sim.log import RunLog, RunResult, run_meta
+from pals_mj.sim.sensing import CORNER_SIGNALS, SCALAR_SIGNALS, sense
+from pals_mj.vehicle import names
+from pals_mj.vehicle.kinematics import beta_table
+from pals_mj.vehicle.model import load_model
+from pals_mj.vehicle.params import VehicleParams
+
+__all__ = [
+    "SimConfig", "Simulation", "SimulationDiverged", "RunResult",
+    "SCALAR_SIGNALS", "CORNER_SIGNALS",
+]
+
+
+class Simulation:
+    """One car, one road, one controller, one driver.
+
+    Parameters
+    ----------
+    vp : VehicleParams, optional
+        The vehicle (default: the paper's car at M_nom).
+    controller : Controller
+        Any object with ``name``, ``reset(control_period_s)``, ``step(meas)``;
+        ``pals_mj.controllers.runtime.registry.make_controller("passive")`` for
+        the passive car.
+    config : SimConfig, optional
+    road : RoadSurface, optional
+        Road height query for the tires; default the heightfield, else flat.
+    heightfield : pals_mj.roads.Heightfield, optional
+        Road put into the MuJoCo scene (and used as the road if ``road`` is None).
+    driver : Driver, optional
+        Speed and steering; default a straight-line driver at the config's speed.
+    """
+
+    def __init__(
+        self,
+        vp: VehicleParams | None = None,
+        controller: Controller | None = None,
+        config: SimConfig | None = None,
+        road: RoadSurface | None = None,
+        heightfield=None,
+        driver: Driver | None = None,
+    ):
+        self.vp = vp or VehicleParams()
+        self.cfg = config or SimConfig()
+        if controller is None:
+            raise TypeError(
+                "controller is required: pass one, e.g. "
+                "pals_mj.controllers.runtime.registry.make_controller('passive')"
+            )
+        if not isinstance(controller, Controller):
+            raise TypeError("controller must implement pals_mj.interface.Controller")
+        self.controller = controller
+        self.driver = driver or StraightLineDriver(self.cfg.driver, self.vp.wheelbase_m,
+                                                   self.cfg.speed_m_per_s)
+        if not isinstance(self.driver, Driver):
+            raise TypeError("driver must implement pals_mj.interface.Driver")
+        self.road = road if road is not None else (heightfield or FlatSurface())
+        self.model = load_model(self.vp, heightfield)
+        self.model.opt.timestep = self.cfg.physics_dt_s
+        self.data = mujoco.MjData(self.model)
+        m = self.model
+        self.forces = ForceElements(m, self.vp, self.road, self.cfg.forces)
+        self.actuators = RockerActuators(self.vp.actuator, self.cfg.physics_dt_s)
+        self.chassis = m.body(names.CHASSIS).id
+        self.wheel = [m.body(n).id for n in names.WHEEL_BODIES]
+        self.rocker_qadr = [int(m.joint(n).qposadr[0]) for n in names.ROCKER_JOINTS]
+        self.wheel_dofadr = [int(m.joint(n).dofadr[0]) for n in names.WHEEL_JOINTS]
+        self.rocker_act = [m.actuator(n).id for n in names.ROCKER_MOTORS]
+        self.steer_act = m.actuator(names.STEERING).id
+        self.guard = DivergenceGuard(m, self.chassis, self.wheel_dofadr, self.cfg.max_velocity,
+                                     lambda: self.forces.normal_force)
+        # Design geometry: wheel centres in the chassis frame, tire static deflection.
+        mujoco.mj_resetDataKeyframe(m, self.data, 0)
+        mujoco.mj_forward(m, self.data)
+        d = self.data
+        R0 = d.xmat[self.chassis].reshape(3, 3)
+        self.wheel_design_local = [
+            R0.T @ (d.xpos[b] - d.xpos[self.chassis]) for b in self.wheel
+        ]
+        nominal = self.vp.with_payload(self.vp.sprung_mass_nominal_kg)
+        self.tire_static_defl = [
+            nominal.static_tire_load_N(i) / self.vp.tire.stiffness_N_per_m for i in range(4)
+        ]
+        self._wheel_design_z = np.array([w[2] for w in self.wheel_design_local])
+        self._tire_static_defl = np.array(self.tire_static_defl)
+        self._rocker_qadr_arr = np.array(self.rocker_qadr)
+        self._strut_idx = self.forces.strut_vel_sensor_idx
+        self._wheel_ids = np.array(self.wheel)
+        self._row = np.zeros(N_COLUMNS)
+        self._demand = np.zeros(4)
+        self._z0 = 0.0
+        # beta maps from the planar kinematics (the MJCF shares its hardpoints).
+        self._beta_s, self._beta_tab = beta_table(self.vp)
+        self.t = 0.0
+
+    # ------------------------------------------------------------------ setup
+    def _reset_elements(self) -> None:
+        self.forces.reset()
+        self.actuators.reset()
+        self.forces.drive_torque_Nm = 0.0
+
+    def reset(self) -> None:
+        """Design pose at x_start, settle at stand-still, then launch at speed."""
+        m, d, cfg = self.model, self.data, self.cfg
+        settle_and_launch(
+            m, d, x_start_m=cfg.x_start_m,
+            settle_steps=int(round(cfg.settle_s / cfg.physics_dt_s)),
+            physics_step=self._physics_step, reset_elements=self._reset_elements,
+            road=self.road, wheel_bodies=self.wheel, wheel_dofs=self.wheel_dofadr,
+            speed_m_per_s=cfg.speed_m_per_s,
+        )
+        self.forces.reset()
+        mujoco.mj_forward(m, d)
+        self.driver.reset()
+        self.t = 0.0
+        reset = getattr(self.controller, "reset", None)
+        if reset is not None:
+            reset(cfg.control_dt_s)
+
+    def _physics_step(self) -> None:
+        m, d = self.model, self.data
+        mujoco.mj_step1(m, d)
+        self.forces.apply(d, self.cfg.physics_dt_s)
+        tq = self.actuators.step()
+        for i in range(4):
+            d.ctrl[self.rocker_act[i]] = tq[i]
+        mujoco.mj_step2(m, d)
+
+    # ------------------------------------------------------------- sensing
+    def sense(self, demand=None) -> np.ndarray:
+        """Fill and return the signal row of the current state (see pals_mj.sim.sensing)."""
+        d = self.data
+        sense(
+            d.qpos, d.qvel, d.qacc, d.xpos, d.xmat, d.sensordata, d.efc_pos, int(d.ne),
+            self.chassis, self._wheel_ids, self._wheel_design_z, self._tire_static_defl,
+            self._rocker_qadr_arr, self._strut_idx, self._beta_s, self._beta_tab,
+            self.forces.out, np.asarray(self.actuators.torque),
+            self._demand if demand is None else demand, self.forces.drive_torque_Nm,
+            self._z0, self._row,
+        )
+        return self._row
+
+    def measure(self) -> Measurements:
+        """The controller's measurements at the current state (see interface).
+
+        Positions and velocities are those after the last physics step; the
+        accelerations (``qacc``) are those MuJoCo computed for that step, i.e.
+        one physics step old (1 ms by default).
+        """
+        r = self.sense().copy()
+        c = COLUMNS
+        return Measurements(
+            t=self.t,
+            heave_acc=float(r[c["heave_acc"]]),
+            pitch_acc=float(r[c["pitch_acc"]]),
+            roll_acc=float(r[c["roll_acc"]]),
+            pitch=float(r[c["pitch"]]),
+            roll=float(r[c["roll"]]),
+            pitch_rate=float(r[c["pitch_rate"]]),
+            roll_rate=float(r[c["roll_rate"]]),
+            heave_vel=float(r[c["heave_vel"]]),
+            susp_defl=r[c["susp_defl"]],
+            tire_defl=r[c["tire_defl"]],
+            rocker_angle=r[c["rocker_angle"]],
+            rocker_torque=r[c["rocker_torque"]],
+            beta=r[c["beta"]],
+            speed=float(r[c["speed"]]),
+            lateral_acc=float(r[c["lateral_acc"]]),
+            longitudinal_acc=float(r[c["longitudinal_acc"]]),
+        )
+
+    def loop_gap(self) -> float:
+        """Largest loop-closure (equality constraint) violation (m)."""
+        d = self.data
+        ne = int(d.ne)
+        return float(np.max(np.abs(d.efc_pos[:ne]))) if ne else 0.0
+
+    def _check(self) -> None:
+        self.guard.check(self.t, self.data)
+
+    def _snapshot(self) -> dict:
+        return self.guard.snapshot(self.data)
+
+    # ----------------------------------------------------------------- run
+    def run(self, progress=None) -> RunResult:
+        """Reset, settle, and simulate ``duration_s``; return the logged signals.
+
+        ``progress``: optional callable ``progress(t, duration)`` called ~1 Hz sim time.
+        """
+        cfg = self.cfg
+        self.reset()
+        m, d = self.model, self.data
+        n_sub = int(round(cfg.control_dt_s / cfg.physics_dt_s))
+        log_every = int(round(cfg.log_dt_s / cfg.control_dt_s))
+        pose_every = int(round(cfg.pose_dt_s / cfg.log_dt_s))
+        n_ctrl = int(round(cfg.duration_s / cfg.control_dt_s))
+        n_log = n_ctrl // log_every + 1
+        n_pose = (n_log - 1) // pose_every + 1
+        log = RunLog(n_log, n_pose, m.nq, pose_every)
+        self._z0 = float(d.qpos[2])
+        self._demand = np.zeros(4)
+        next_progress = 1.0
+        check_every = max(1, int(round(cfg.check_dt_s / cfg.control_dt_s)))
+        yaw_col, x_col = COLUMNS["yaw"], COLUMNS["x"]
+        for k in range(n_ctrl + 1):
+            meas = self.measure()
+            if k % check_every == 0 or k == n_ctrl:
+                self._check()
+            if k % log_every == 0:
+                log.append(self.t, self._row, d.qpos)
+            if k == n_ctrl:
+                break
+            demand = np.asarray(self.controller.step(meas), dtype=float)
+            if demand.shape != (4,) or not np.all(np.isfinite(demand)):
+                raise ValueError(
+                    f"controller {self.controller.name!r} returned {demand!r}: "
+                    "expected 4 finite rocker torques (N m)"
+                )
+            self._demand = demand
+            self.actuators.set_demand(demand)
+            torque, rack = self.driver.step(cfg.control_dt_s, self._row[x_col], d.qpos[1],
+                                            self._row[yaw_col], meas.speed)
+            self.forces.drive_torque_Nm = torque
+            d.ctrl[self.steer_act] = rack
+            for _ in range(n_sub):
+                self._physics_step()
+            self.t += cfg.control_dt_s
+            if progress is not None and self.t >= next_progress:
+                progress(self.t, cfg.duration_s)
+                next_progress += 1.0
+        return RunResult(signals=log.signals(), meta=run_meta(self.vp, self.controller, cfg))

@@ -1,0 +1,1 @@
+"""The vehicle: parameters, hardpoint kinematics, the MJCF and MjModel, the linear equivalent."""

@@ -1,0 +1,485 @@
+"""Typed, validated vehicle parameters: the one source of truth.
+
+Both the MJCF model (:mod:`pals_mj.mjcf`) and the linear equivalent model
+(:mod:`pals_mj.controllers.linear_model`, via :func:`pals_mj.linear_equivalent`)
+are built from a :class:`VehicleParams`. Every field carries its unit in its
+name or docstring and its source in ``docs/parameters.md``.
+
+Frames: ISO 8855 vehicle frame, X forward, Y left, Z up. Hardpoints are given
+for the *left* side of each axle in an axle frame (x from the axle line, y from
+the vehicle centreline, z above flat ground at the design pose) and mirrored
+to the right side.
+
+Corner order everywhere: FL, FR, RL, RR (indices 0..3), as in the paper.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+
+from pals_mj.conventions import CORNERS
+from pals_mj.physics.damper import damper_force
+
+__all__ = [
+    "CORNERS",
+    "G",
+    "ParameterError",
+    "check_range",
+    "DamperCurve",
+    "TireParams",
+    "ActuatorParams",
+    "Hardpoints",
+    "AxleParams",
+    "VehicleParams",
+    "front_hardpoints",
+    "rear_hardpoints",
+    "PAYLOAD_SWEEP_KG",
+    "SPRUNG_MASS_NOMINAL_KG",
+    "SteeringParams",
+    "ISO_ROAD_CLASSES",
+]
+
+G = 9.81  # m/s^2, gravitational acceleration used throughout
+
+#: ISO 8608 road classes.
+ISO_ROAD_CLASSES: tuple[str, ...] = tuple("ABCDEFGH")
+
+SPRUNG_MASS_NOMINAL_KG = 2700.0
+"""M_nom (kg), Table I of the paper: the design sprung mass."""
+
+#: The paper's payload sweep (sprung mass, kg): M_min, mid, M_nom, mid, M_max.
+PAYLOAD_SWEEP_KG: tuple[float, ...] = (2403.0, 2553.0, 2700.0, 2850.0, 2997.0)
+
+
+class ParameterError(ValueError):
+    """A parameter is outside its allowed range. The message names the field."""
+
+
+def check_range(name: str, value: float, lo: float, hi: float, *, lo_open: bool = False) -> None:
+    """Raise :class:`ParameterError` naming ``name`` unless ``lo <= value <= hi``."""
+    ok = (value > lo if lo_open else value >= lo) and value <= hi
+    if not (isinstance(value, (int, float)) and math.isfinite(value) and ok):
+        lb = "(" if lo_open else "["
+        raise ParameterError(f"{name} = {value!r} is outside the allowed range {lb}{lo}, {hi}]")
+
+
+def _check_point(name: str, p: tuple[float, float, float]) -> None:
+    if len(p) != 3 or not all(isinstance(v, (int, float)) and math.isfinite(v) for v in p):
+        raise ParameterError(f"{name} = {p!r} must be three finite coordinates (m)")
+    if any(abs(v) > 3.0 for v in p):
+        raise ParameterError(f"{name} = {p!r}: every coordinate must lie in [-3, 3] m")
+
+
+@dataclass(frozen=True, kw_only=True)
+class DamperCurve:
+    """Digressive (bilinear) damper force-velocity curve, along the strut.
+
+    ``F(v) = c_low*v`` for ``|v| <= v_knee``; beyond the knee the slope falls to
+    ``c_high``. Force opposes the strut's extension velocity ``v`` (m/s).
+    The curve's secant at ``2*v_knee`` equals the mean of the two slopes, which
+    is the nominal linear slope ``c_nominal``; with ``c_low = 1.3 c_nom`` and
+    ``c_high = 0.7 c_nom`` its slopes span the paper's +-30 % (eq. 7).
+    """
+
+    c_low_Ns_per_m: float
+    """Slope below the knee (N s/m at the strut)."""
+    c_high_Ns_per_m: float
+    """Slope above the knee (N s/m at the strut)."""
+    v_knee_m_per_s: float = 0.10
+    """Knee velocity (m/s at the strut)."""
+
+    def __post_init__(self) -> None:
+        check_range("c_low_Ns_per_m", self.c_low_Ns_per_m, 0.0, 1e6)
+        check_range("c_high_Ns_per_m", self.c_high_Ns_per_m, 0.0, 1e6)
+        check_range("v_knee_m_per_s", self.v_knee_m_per_s, 0.0, 5.0, lo_open=True)
+
+    @classmethod
+    def from_nominal(cls, c_nominal: float, spread: float = 0.3, v_knee: float = 0.10):
+        """Curve whose slopes are ``(1 +- spread) * c_nominal`` (secant = nominal)."""
+        check_range("spread", spread, 0.0, 0.95)
+        return cls(
+            c_low_Ns_per_m=(1 + spread) * c_nominal,
+            c_high_Ns_per_m=(1 - spread) * c_nominal,
+            v_knee_m_per_s=v_knee,
+        )
+
+    @property
+    def c_nominal_Ns_per_m(self) -> float:
+        """Linear slope that the linearised model uses (secant at 2*v_knee)."""
+        return 0.5 * (self.c_low_Ns_per_m + self.c_high_Ns_per_m)
+
+    def force(self, v: float) -> float:
+        """Damper force (N, positive resists extension) at strut velocity v (m/s)."""
+        return damper_force(v, self.c_low_Ns_per_m, self.c_high_Ns_per_m, self.v_knee_m_per_s)
+
+
+@dataclass(frozen=True, kw_only=True)
+class TireParams:
+    """Tire: radial spring-damper that lifts off, plus slip forces (Magic Formula)."""
+
+    unloaded_radius_m: float = 0.39
+    """Free radius (m); 265/65 R17 SUV tire is ~0.39 m."""
+    width_m: float = 0.265
+    stiffness_N_per_m: float = 290e3
+    """Radial stiffness (N/m), Table I."""
+    damping_Ns_per_m: float = 300.0
+    """Radial damping (N s/m), Table I."""
+    mu: float = 0.9
+    """Peak friction coefficient (dry asphalt)."""
+    cornering_stiffness_per_load: float = 12.0
+    """C_alpha / F_z (1/rad) at the nominal load; SUV tires 10-15 /rad."""
+    longitudinal_stiffness_per_load: float = 15.0
+    """C_kappa / F_z (-); passenger tires 12-20."""
+    shape_lateral: float = 1.3
+    """Magic Formula C for lateral force (Pacejka's typical value)."""
+    shape_longitudinal: float = 1.65
+    """Magic Formula C for longitudinal force (Pacejka's typical value)."""
+    curvature: float = -0.5
+    """Magic Formula E for both directions."""
+    relaxation_length_lat_m: float = 0.5
+    relaxation_length_long_m: float = 0.25
+    low_speed_damping_Ns_per_m: float = 4000.0
+    """Damping of the tread deflection at stand-still (Pacejka 7.2.2), N s/m."""
+
+    def __post_init__(self) -> None:
+        check_range("unloaded_radius_m", self.unloaded_radius_m, 0.15, 0.8)
+        check_range("width_m", self.width_m, 0.1, 0.6)
+        check_range("stiffness_N_per_m", self.stiffness_N_per_m, 1e4, 5e6)
+        check_range("damping_Ns_per_m", self.damping_Ns_per_m, 0.0, 1e5)
+        check_range("mu", self.mu, 0.05, 2.0)
+        check_range("cornering_stiffness_per_load", self.cornering_stiffness_per_load, 1.0, 50.0)
+        check_range(
+            "longitudinal_stiffness_per_load", self.longitudinal_stiffness_per_load, 1.0, 60.0
+        )
+        check_range("shape_lateral", self.shape_lateral, 0.5, 2.0)
+        check_range("shape_longitudinal", self.shape_longitudinal, 0.5, 2.0)
+        check_range("curvature", self.curvature, -5.0, 1.0)
+        check_range("relaxation_length_lat_m", self.relaxation_length_lat_m, 0.01, 3.0)
+        check_range("relaxation_length_long_m", self.relaxation_length_long_m, 0.01, 3.0)
+        check_range("low_speed_damping_Ns_per_m", self.low_speed_damping_Ns_per_m, 0.0, 1e6)
+
+
+@dataclass(frozen=True, kw_only=True)
+class ActuatorParams:
+    """PALS rotary actuator per corner: PMSM + gearbox on the rocker hinge."""
+
+    mass_kg: float = 12.0
+    """Actuator mass (kg), Table I; mounted on the chassis, so sprung."""
+    gear_ratio: float = 66.0
+    """Gearbox ratio (-), Table I."""
+    continuous_torque_Nm: float = 166.0
+    """Continuous torque at the low-speed shaft (N m), Table I (front 166, rear 165)."""
+    peak_torque_Nm: float = 273.0
+    """Peak torque at the low-speed shaft (N m), Table I."""
+    rotor_inertia_kgm2: float = 5.0e-5
+    """PMSM rotor inertia (kg m^2), chosen: 0.5 kg cm^2 is typical of a ~2.5 N m
+    servo motor (166 N m / 66). Reflected to the rocker as J*G^2 (armature)."""
+    torque_bandwidth_Hz: float = 25.0
+    """Closed q-axis current loop as a first-order torque lag (draft of the paper)."""
+
+    def __post_init__(self) -> None:
+        check_range("mass_kg", self.mass_kg, 0.0, 100.0)
+        check_range("gear_ratio", self.gear_ratio, 1.0, 500.0)
+        check_range("continuous_torque_Nm", self.continuous_torque_Nm, 0.0, 5000.0, lo_open=True)
+        check_range("peak_torque_Nm", self.peak_torque_Nm, self.continuous_torque_Nm, 10000.0)
+        check_range("rotor_inertia_kgm2", self.rotor_inertia_kgm2, 0.0, 1e-2)
+        check_range("torque_bandwidth_Hz", self.torque_bandwidth_Hz, 0.1, 1000.0)
+
+    @property
+    def reflected_inertia_kgm2(self) -> float:
+        """Rotor inertia seen at the rocker hinge, J * G^2 (kg m^2)."""
+        return self.rotor_inertia_kgm2 * self.gear_ratio**2
+
+
+@dataclass(frozen=True, kw_only=True)
+class SteeringParams:
+    """The steering rack and its position servo (chosen, docs/parameters.md).
+
+    A stiff servo keeps tire forces from steering the car (a 200 kN/m servo let
+    them); the rack's armature keeps it well damped at that stiffness.
+    """
+
+    rack_mass_kg: float = 2.0
+    """Rack mass (kg), sprung."""
+    rack_armature_kg: float = 100.0
+    """Reflected inertia of the steering column and hand wheel on the rack (kg)."""
+    rack_travel_m: float = 0.08
+    """Rack travel each way (m): joint range and servo command range."""
+    servo_kp_N_per_m: float = 5.0e6
+    """Rack position servo stiffness (N/m)."""
+    servo_kv_Ns_per_m: float = 4.0e4
+    """Rack position servo damping (N s/m)."""
+
+    def __post_init__(self) -> None:
+        check_range("rack_mass_kg", self.rack_mass_kg, 0.0, 100.0, lo_open=True)
+        check_range("rack_armature_kg", self.rack_armature_kg, 0.0, 1e4)
+        check_range("rack_travel_m", self.rack_travel_m, 0.0, 0.5, lo_open=True)
+        check_range("servo_kp_N_per_m", self.servo_kp_N_per_m, 0.0, 1e9, lo_open=True)
+        check_range("servo_kv_Ns_per_m", self.servo_kv_Ns_per_m, 0.0, 1e8)
+
+
+@dataclass(frozen=True, kw_only=True)
+class Hardpoints:
+    """Left-side hardpoints of one axle, axle frame (x from axle, y from centreline,
+    z above ground), metres, at the design pose.
+
+    All suspension links of this template move in planes normal to x (arm hinge
+    axes are parallel to x), so the kinematics in the y-z plane are a four-bar
+    linkage; x offsets only separate parts in space.
+    """
+
+    wheel_center: tuple[float, float, float]
+    lca_pivot: tuple[float, float, float]
+    """Lower control arm hinge on the chassis (axis along x through this point)."""
+    lca_outer: tuple[float, float, float]
+    """Lower ball joint (upright)."""
+    uca_pivot: tuple[float, float, float]
+    uca_outer: tuple[float, float, float]
+    """Upper ball joint (upright)."""
+    tierod_inner: tuple[float, float, float]
+    tierod_outer: tuple[float, float, float]
+    spring_chassis: tuple[float, float, float]
+    """Coil-over top mount (chassis)."""
+    spring_arm: tuple[float, float, float]
+    """Coil-over bottom mount (on the lower arm)."""
+    rocker_pivot: tuple[float, float, float]
+    """PALS rocker hinge on the chassis (axis along x)."""
+    rocker_tip: tuple[float, float, float]
+    """Rocker end where the pushrod attaches."""
+    pushrod_arm: tuple[float, float, float]
+    """Pushrod attachment on the lower arm."""
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            _check_point(f.name, getattr(self, f.name))
+        for f in dataclasses.fields(self):
+            if getattr(self, f.name)[1] <= 0.0:
+                raise ParameterError(f"{f.name}: left-side hardpoints need y > 0 m")
+
+
+def _tuned_points(
+    *,
+    y_wheel: float,
+    z_wheel: float,
+    spring_arm_y: float,
+    pushrod_arm_y: float,
+    tierod_inner_z: float = 0.36,
+) -> Hardpoints:
+    """The hardpoint template shared by both axles (see docs/parameters.md).
+
+    Arms: lower 0.41 m, upper 0.28 m (short-long arm, camber gain in bump).
+    The spring and pushrod positions along the lower arm are the tuned values
+    that give each axle's installation ratio and beta, and the tie-rod inner
+    point the one that removes bump steer (tools/design_hardpoints.py).
+    """
+    z_lbj = 0.19
+    z_lca = 0.21
+    y_lca = y_wheel - 0.49
+    lca_z_at = lambda y: z_lca + (z_lbj - z_lca) * (y - y_lca) / (y_wheel - 0.08 - y_lca)  # noqa: E731
+    return Hardpoints(
+        wheel_center=(0.0, y_wheel, z_wheel),
+        lca_pivot=(0.0, y_lca, z_lca),
+        lca_outer=(0.0, y_wheel - 0.08, z_lbj),
+        uca_pivot=(0.0, y_wheel - 0.40, 0.55),
+        uca_outer=(0.0, y_wheel - 0.12, 0.53),
+        tierod_inner=(-0.14, y_wheel - 0.46, tierod_inner_z),
+        tierod_outer=(-0.14, y_wheel - 0.10, 0.36),
+        spring_chassis=(-0.10, spring_arm_y - 0.03, 0.78),
+        spring_arm=(-0.10, spring_arm_y, lca_z_at(spring_arm_y)),
+        rocker_pivot=(0.12, pushrod_arm_y, 0.66),
+        rocker_tip=(0.12, pushrod_arm_y + 0.085, 0.66),
+        pushrod_arm=(0.12, pushrod_arm_y + 0.085, lca_z_at(pushrod_arm_y + 0.085)),
+    )
+
+
+def front_hardpoints(z_wheel: float = 0.365) -> Hardpoints:
+    """Front-left hardpoints (track 1.677 m)."""
+    return _tuned_points(
+        y_wheel=1.677 / 2, z_wheel=z_wheel, spring_arm_y=0.5859, pushrod_arm_y=0.4946,
+        tierod_inner_z=0.3816,
+    )
+
+
+def rear_hardpoints(z_wheel: float = 0.365) -> Hardpoints:
+    """Rear-left hardpoints (track 1.696 m)."""
+    return _tuned_points(
+        y_wheel=1.696 / 2, z_wheel=z_wheel, spring_arm_y=0.5627, pushrod_arm_y=0.5041,
+        tierod_inner_z=0.3816,
+    )
+
+
+@dataclass(frozen=True, kw_only=True)
+class AxleParams:
+    """One axle's suspension (both corners identical, mirrored)."""
+
+    name: str
+    track_m: float
+    """Track width (m), Table I."""
+    cg_to_axle_m: float
+    """Longitudinal distance CoM to this axle (m), a_f / a_r of Table I."""
+    spring_rate_N_per_m: float
+    """Coil spring rate along the strut (N/m), Table I."""
+    installation_ratio: float
+    """Spring length change per unit wheel travel (-), Table I; realised by the hardpoints."""
+    damper: DamperCurve
+    hardpoints: Hardpoints
+    steerable: bool
+    wheel_mass_kg: float = 35.0
+    """Wheel + tire (kg)."""
+    upright_mass_kg: float = 18.0
+    """Upright, hub, brake (kg)."""
+    lca_mass_kg: float = 6.0
+    uca_mass_kg: float = 3.5
+    rocker_mass_kg: float = 0.5
+    """PALS rocker link (kg); sprung side."""
+    bump_stop_travel_m: float = 0.085
+    """Wheel travel from design to contact with the bump (or rebound) stop (m)."""
+
+    def __post_init__(self) -> None:
+        if self.name not in ("front", "rear"):
+            raise ParameterError(f"name = {self.name!r} must be 'front' or 'rear'")
+        check_range("track_m", self.track_m, 0.8, 2.5)
+        check_range("cg_to_axle_m", self.cg_to_axle_m, 0.3, 3.0)
+        check_range("spring_rate_N_per_m", self.spring_rate_N_per_m, 1e3, 2e6)
+        check_range("installation_ratio", self.installation_ratio, 0.1, 1.5)
+        for n in ("wheel_mass_kg", "upright_mass_kg", "lca_mass_kg", "uca_mass_kg"):
+            check_range(n, getattr(self, n), 0.1, 500.0)
+        check_range("rocker_mass_kg", self.rocker_mass_kg, 0.01, 50.0)
+        check_range("bump_stop_travel_m", self.bump_stop_travel_m, 0.02, 0.3)
+        if abs(self.hardpoints.wheel_center[1] - self.track_m / 2) > 1e-9:
+            raise ParameterError(
+                f"hardpoints.wheel_center y = {self.hardpoints.wheel_center[1]} must equal "
+                f"track_m/2 = {self.track_m / 2}"
+            )
+
+    @property
+    def unsprung_mass_kg(self) -> float:
+        """Mass of one corner's moving suspension bodies (wheel, upright, arms)."""
+        return self.wheel_mass_kg + self.upright_mass_kg + self.lca_mass_kg + self.uca_mass_kg
+
+    @property
+    def wheel_rate_N_per_m(self) -> float:
+        """Linear equivalent stiffness k_eq = k * IR^2 (N/m at the wheel)."""
+        return self.spring_rate_N_per_m * self.installation_ratio**2
+
+    @property
+    def nominal_wheel_damping_Ns_per_m(self) -> float:
+        """Linear equivalent damping c_eq = c_nom * IR^2 (N s/m at the wheel)."""
+        return self.damper.c_nominal_Ns_per_m * self.installation_ratio**2
+
+
+def _design_wheel_z(track_share_kg: float, unsprung_kg: float = 62.5) -> float:
+    """Wheel-centre height (m) at design: loaded radius r0 - F_static / k_t at M_nom.
+
+    The default axles are designed at :data:`SPRUNG_MASS_NOMINAL_KG` (a quarter
+    of it per corner, 50/50 distribution): a vehicle with another M_nom needs
+    hardpoints designed for it (``front_hardpoints(_design_wheel_z(M_nom / 4))``),
+    else it settles off the design pose (docs/parameters.md).
+    """
+    t = TireParams()
+    return t.unloaded_radius_m - (track_share_kg + unsprung_kg) * G / t.stiffness_N_per_m
+
+
+def _default_front() -> AxleParams:
+    ir = 0.58
+    return AxleParams(
+        name="front",
+        track_m=1.677,
+        cg_to_axle_m=1.538,
+        spring_rate_N_per_m=150e3,
+        installation_ratio=ir,
+        # c_eq,f = 2355 N s/m at the wheel (Table I) -> strut slope 2355 / IR^2.
+        damper=DamperCurve.from_nominal(2355.0 / ir**2),
+        hardpoints=front_hardpoints(_design_wheel_z(SPRUNG_MASS_NOMINAL_KG / 4)),
+        steerable=True,
+    )
+
+
+def _default_rear() -> AxleParams:
+    ir = 0.50
+    return AxleParams(
+        name="rear",
+        track_m=1.696,
+        cg_to_axle_m=1.538,
+        spring_rate_N_per_m=200e3,
+        installation_ratio=ir,
+        damper=DamperCurve.from_nominal(2002.0 / ir**2),
+        hardpoints=rear_hardpoints(_design_wheel_z(SPRUNG_MASS_NOMINAL_KG / 4)),
+        steerable=False,
+    )
+
+
+@dataclass(frozen=True, kw_only=True)
+class VehicleParams:
+    """The PALS SUV (Table I of the paper plus the documented open choices)."""
+
+    sprung_mass_nominal_kg: float = SPRUNG_MASS_NOMINAL_KG
+    """M_nom (kg), Table I. Includes chassis, rockers and PALS actuators."""
+    sprung_mass_kg: float = SPRUNG_MASS_NOMINAL_KG
+    """Actual sprung mass M_s (kg): nominal plus payload; [0.89, 1.11]*M_nom."""
+    cg_height_m: float = 0.71
+    """Sprung-mass centre of mass height above ground (m), Table I."""
+    roll_inertia_kgm2: float = 1100.0
+    """I_xx of the sprung mass at M_nom (kg m^2), chosen (docs/parameters.md)."""
+    pitch_inertia_kgm2: float = 4500.0
+    """I_yy of the sprung mass at M_nom (kg m^2), chosen."""
+    yaw_inertia_kgm2: float = 5000.0
+    """I_zz of the sprung mass at M_nom (kg m^2), chosen."""
+    front: AxleParams = field(default_factory=_default_front)
+    rear: AxleParams = field(default_factory=_default_rear)
+    tire: TireParams = field(default_factory=TireParams)
+    actuator: ActuatorParams = field(default_factory=ActuatorParams)
+    steering_ratio: float = 16.0
+    """Hand-wheel angle / road-wheel angle (-), chosen."""
+    steering: SteeringParams = field(default_factory=SteeringParams)
+    """Rack and steering servo."""
+    payload_mass_range: tuple[float, float] = (0.89, 1.11)
+    """Allowed M_s / M_nom (eq. 7 of the paper)."""
+
+    def __post_init__(self) -> None:
+        check_range("sprung_mass_nominal_kg", self.sprung_mass_nominal_kg, 100.0, 20000.0)
+        lo, hi = self.payload_mass_range
+        check_range(
+            "sprung_mass_kg",
+            self.sprung_mass_kg,
+            round(lo * self.sprung_mass_nominal_kg, 6),
+            round(hi * self.sprung_mass_nominal_kg, 6),
+        )
+        check_range("cg_height_m", self.cg_height_m, 0.3, 1.5)
+        for n in ("roll_inertia_kgm2", "pitch_inertia_kgm2", "yaw_inertia_kgm2"):
+            check_range(n, getattr(self, n), 10.0, 1e5)
+        check_range("steering_ratio", self.steering_ratio, 1.0, 40.0)
+        if self.front.name != "front" or self.rear.name != "rear":
+            raise ParameterError("front/rear axles must be named 'front' and 'rear'")
+
+    # --- derived quantities -------------------------------------------------
+    @property
+    def wheelbase_m(self) -> float:
+        return self.front.cg_to_axle_m + self.rear.cg_to_axle_m
+
+    @property
+    def mass_scale(self) -> float:
+        """M_s / M_nom. Payload sits at the sprung CoM and scales the inertias
+        in proportion (radii of gyration kept), see docs/parameters.md."""
+        return self.sprung_mass_kg / self.sprung_mass_nominal_kg
+
+    @property
+    def total_mass_kg(self) -> float:
+        return self.sprung_mass_kg + 2 * (self.front.unsprung_mass_kg + self.rear.unsprung_mass_kg)
+
+    def axle(self, corner: int | str) -> AxleParams:
+        i = CORNERS.index(corner) if isinstance(corner, str) else corner
+        return self.front if i < 2 else self.rear
+
+    def static_tire_load_N(self, corner: int | str) -> float:
+        """Static vertical tire load of a corner (N): the corner's share of m*g."""
+        i = CORNERS.index(corner) if isinstance(corner, str) else corner
+        a = self.axle(i)
+        share = (self.rear.cg_to_axle_m if i < 2 else self.front.cg_to_axle_m) / self.wheelbase_m
+        return (self.sprung_mass_kg * share / 2 + a.unsprung_mass_kg) * G
+
+    def with_payload(self, sprung_mass_kg: float) -> VehicleParams:
+        """Same vehicle at another sprung mass (kg), validated."""
+        return dataclasses.replace(self, sprung_mass_kg=float(sprung_mass_kg))

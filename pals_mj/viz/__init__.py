@@ -1,0 +1,1 @@
+"""Pictures of a run: summary plots, rerun recordings, offscreen video."""

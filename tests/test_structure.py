@@ -1,0 +1,156 @@
+"""The layout's contracts (docs/structure.md): numbers have one home, no module reads
+another's arrays by a literal offset, the plant imports no controller, old import
+paths still work with a DeprecationWarning."""
+
+import ast
+import importlib
+import re
+import sys
+import warnings
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+SOURCES = sorted(
+    p for d in ("pals_mj", "controllers", "roads") for p in (ROOT / d).rglob("*.py")
+)
+PARAMS = ROOT / "pals_mj" / "vehicle" / "params.py"
+
+# Numbers that belong to the parameter set (pals_mj/vehicle/params.py) only.
+KNOWN_LITERALS = {
+    "peak torque 273 N m": re.compile(r"(?<![\d.])273(\.0*)?(?![\d.])"),
+    "design sprung mass 2700 kg": re.compile(r"(?<![\d.])2700(\.0*)?(?![\d.e])"),
+    "steering servo kp 5e6 N/m": re.compile(r"(?<![\d.])(5000000(\.0*)?|5(\.0*)?e\+?6)(?![\d.])"),
+    "steering servo kv 4e4 N s/m": re.compile(r"(?<![\d.])(40000(\.0*)?|4(\.0*)?e\+?4)(?![\d.])"),
+}
+# Lines where the same digits mean something else, each with its reason.
+ALLOWED = {
+    # W_tqr = 2700 N m: the paper's roll-moment disturbance scale (eq. 17), not a mass.
+    ("controllers/synthesis/weights.py", "W_TQR = 2700.0"),
+}
+
+
+def _code_lines(path: Path):
+    """(line number, text) of code, docstrings and comments excluded."""
+    src = path.read_text()
+    doc_lines: set[int] = set()
+    for node in ast.walk(ast.parse(src)):
+        if isinstance(node, ast.Expr) and isinstance(getattr(node, "value", None), ast.Constant) \
+                and isinstance(node.value.value, str):
+            doc_lines.update(range(node.lineno, node.end_lineno + 1))
+    for i, line in enumerate(src.splitlines(), 1):
+        if i in doc_lines:
+            continue
+        yield i, line.split("#", 1)[0]
+
+
+def test_known_literals_live_only_in_the_parameter_set():
+    found = []
+    for path in SOURCES:
+        if path == PARAMS:
+            continue
+        rel = path.relative_to(ROOT).as_posix()
+        for i, code in _code_lines(path):
+            for what, rx in KNOWN_LITERALS.items():
+                if rx.search(code) and (rel, code.strip()) not in ALLOWED:
+                    found.append(f"{rel}:{i}: {what}: {code.strip()}")
+    assert not found, "literals outside the parameter set:\n" + "\n".join(found)
+
+
+def test_the_literal_scan_can_fail(tmp_path):
+    """The scan itself finds a planted literal (else the test above proves nothing)."""
+    p = tmp_path / "x.py"
+    p.write_text('"""doc 273 is fine here"""\nLIMIT = 273.0  # but not here\nkp = 5e6\n')
+    hits = [what for _, code in _code_lines(p) for what, rx in KNOWN_LITERALS.items()
+            if rx.search(code)]
+    assert hits == ["peak torque 273 N m", "steering servo kp 5e6 N/m"]
+
+
+LITERAL_OFFSET = [
+    re.compile(r"sensor_idx\[\s*\d"),  # the force-sensor block by number
+    re.compile(r"\bs\[\s*\d+\s*\+"),  # s[48 + i]
+    re.compile(r"\b12\s*\*\s*i\b"),  # the per-corner sensor stride by number
+    re.compile(r"\bout\[\s*[:\w]+\s*,\s*\d+\s*\]"),  # force output columns by number
+    re.compile(r"\brow\[\s*\d+\s*\]"),  # signal row by number
+]
+
+
+def test_no_module_reads_shared_arrays_by_literal_offset():
+    found = []
+    for path in SOURCES:
+        if path.name == "conventions.py":
+            continue
+        for i, code in _code_lines(path):
+            for rx in LITERAL_OFFSET:
+                if rx.search(code):
+                    found.append(f"{path.relative_to(ROOT)}:{i}: {code.strip()}")
+    assert not found, "\n".join(found)
+
+
+def test_shared_layouts_are_defined_once():
+    """OUT_* columns and the signal tables are defined in conventions.py only."""
+    rx = re.compile(r"^(OUT_\w+|SCALAR_SIGNALS|CORNER_SIGNALS|N_COLUMNS|CORNERS)\b[^=]*=")
+    found = [
+        f"{p.relative_to(ROOT)}:{i}" for p in SOURCES if p.name != "conventions.py"
+        for i, code in _code_lines(p) if rx.match(code)
+    ]
+    assert not found, found
+
+
+PLANT_ROOMS = ("vehicle", "physics", "actuator", "drivers", "sim")
+
+
+@pytest.mark.parametrize("room", PLANT_ROOMS)
+def test_the_plant_imports_no_controller(room):
+    bad = []
+    for path in (ROOT / "pals_mj" / room).rglob("*.py"):
+        if path.name == "legacy.py":  # the deprecated pals_mj.simulation shim
+            continue
+        for node in ast.walk(ast.parse(path.read_text())):
+            mods = []
+            if isinstance(node, ast.ImportFrom) and node.module:
+                mods = [node.module]
+            elif isinstance(node, ast.Import):
+                mods = [a.name for a in node.names]
+            bad += [f"{path.name}: {m}" for m in mods if m.startswith("pals_mj.controllers")]
+    assert not bad, bad
+
+
+def test_simulation_requires_a_controller():
+    from pals_mj.sim.loop import Simulation
+
+    with pytest.raises(TypeError, match="controller is required"):
+        Simulation()
+
+
+@pytest.mark.parametrize("old, new, attr", [
+    ("pals_mj.simulation", "pals_mj.sim.loop", "SimConfig"),
+    ("pals_mj.controllers.registry", "pals_mj.controllers.runtime.registry", "make_controller"),
+    ("pals_mj.params", "pals_mj.vehicle.params", "VehicleParams"),
+    ("pals_mj.controllers.dk", "pals_mj.controllers.synthesis.dk", "synthesize_mu"),
+])
+def test_old_import_paths_work_with_a_deprecation_warning(old, new, attr):
+    sys.modules.pop(old, None)
+    with warnings.catch_warnings(record=True) as w:
+        warnings.simplefilter("always")
+        mod = importlib.import_module(old)
+    assert any(issubclass(x.category, DeprecationWarning) and new.rsplit(".", 1)[0] in
+               str(x.message) for x in w), [str(x.message) for x in w]
+    assert getattr(mod, attr) is getattr(importlib.import_module(new), attr)
+
+
+def test_old_simulation_without_controller_is_the_passive_car():
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)
+        from pals_mj.simulation import SimConfig, Simulation
+    sim = Simulation(config=SimConfig(duration_s=0.01, settle_s=0.0))
+    assert sim.controller.name == "passive"
+
+
+def test_cli_modules_are_thin():
+    """The CLI parses and calls the library: no simulation or synthesis built inline."""
+    for path in (ROOT / "pals_mj" / "cli").glob("*.py"):
+        src = path.read_text()
+        for forbidden in ("Simulation(", "hinf_synthesis(", "generalized_plant(", "mj_step"):
+            assert forbidden not in src, f"{path.name} calls {forbidden}"

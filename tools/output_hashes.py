@@ -1,0 +1,72 @@
+"""Hash the output arrays of five fixed scenarios: a behaviour fingerprint.
+
+A refactoring that must not change behaviour keeps every hash; record them in
+docs/structure.md before and after. The hash is SHA-256 over each signal's
+name, dtype, shape and raw bytes, in sorted name order.
+
+    .venv/bin/python tools/output_hashes.py [--json FILE]
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import sys
+
+import numpy as np
+
+from pals_mj.scenario import Scenario
+
+SCENARIOS: dict[str, dict] = {
+    "passive-bump": dict(road="bump", speed_kmh=20.0, duration_s=4.0, controller="passive"),
+    "hinf-C": dict(road="iso8608", road_class="C", speed_kmh=100.0, duration_s=3.0, seed=1,
+                   controller="hinf"),
+    "mu-C": dict(road="iso8608", road_class="C", speed_kmh=100.0, duration_s=3.0, seed=1,
+                 controller="mu"),
+    "pid-mu-C": dict(road="iso8608", road_class="C", speed_kmh=100.0, duration_s=3.0, seed=1,
+                     controller="pid-mu"),
+    "hinf-bump-2403kg": dict(road="bump", speed_kmh=20.0, duration_s=4.0, sprung_mass_kg=2403.0,
+                             controller="hinf"),
+}
+
+
+def signals_hash(signals: dict[str, np.ndarray]) -> str:
+    h = hashlib.sha256()
+    for k in sorted(signals):
+        a = np.ascontiguousarray(signals[k])
+        h.update(f"{k}|{a.dtype.str}|{a.shape}|".encode())
+        h.update(a.tobytes())
+    return h.hexdigest()
+
+
+def run(name: str, kw: dict) -> dict[str, np.ndarray]:
+    sc = Scenario(**kw)
+    try:
+        from pals_mj.scenario import run_scenario
+    except ImportError:  # before the structure move (kept for the record)
+        from pals_mj.controllers.runtime.registry import make_controller
+        from pals_mj.sim.loop import Simulation
+
+        sim = Simulation(sc.vehicle(), make_controller(sc.controller), sc.sim_config(),
+                         heightfield=sc.heightfield())
+        return sim.run().signals
+    return run_scenario(sc).signals
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--json", help="also write the hashes to this file")
+    args = ap.parse_args(argv)
+    out = {}
+    for name, kw in SCENARIOS.items():
+        out[name] = signals_hash(run(name, kw))
+        print(f"{name:18s} {out[name]}", flush=True)
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(out, f, indent=2)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
