@@ -6,7 +6,7 @@ returned rocker torque demands (N m at the low-speed shaft, corner order FL, FR,
 RL, RR) through the actuator chain (torque lag, limits). A controller sees only
 its measurements and writes only its demands.
 
-Sign conventions are those of :mod:`pals_mj.linear_equivalent` (ISO 8855):
+Sign conventions are those of :mod:`pals_mj.vehicle.linear_equivalent` (ISO 8855):
 positive rocker torque extends the suspension, ``T_RC = beta * F_RC``.
 """
 

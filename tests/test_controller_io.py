@@ -91,7 +91,7 @@ def test_registry_builds_every_available_controller():
         assert isinstance(c, Controller) and c.name == name
         c.reset(1e-3)
     assert isinstance(make_controller("hinf"), LTIController)
-    user = make_controller("pals_mj.controllers.pid:PIDAttitudeController", gains="pid-mu")
+    user = make_controller("pals_mj.controllers.runtime.pid:PIDAttitudeController", gains="pid-mu")
     assert user.gains.roll_kp == 2000
     with pytest.raises(ValueError, match="name"):
         make_controller("nonsense")

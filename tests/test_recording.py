@@ -11,11 +11,11 @@ import numpy as np
 import pytest
 from rerun.chunk import RrdReader
 
-from pals_mj import names
 from pals_mj.cli.view import viewer_binary
 from pals_mj.controllers.runtime.passive import PassiveController
 from pals_mj.scenario import Scenario
 from pals_mj.sim.loop import CORNER_SIGNALS, SCALAR_SIGNALS, Simulation
+from pals_mj.vehicle import names
 from pals_mj.vehicle.params import CORNERS
 from pals_mj.viz.recording import (
     TIMELINE,

@@ -13,12 +13,12 @@ import mujoco
 import numpy as np
 import pytest
 
-from pals_mj import render
 from pals_mj.controllers.runtime.passive import PassiveController
 from pals_mj.outputs import load_run, save_run
 from pals_mj.scenario import Scenario
 from pals_mj.sim.loop import Simulation
 from pals_mj.vehicle.model import load_model
+from pals_mj.viz import render
 
 W, H, FPS = 160, 120, 20.0
 DURATION_S = 1.0

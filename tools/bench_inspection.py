@@ -6,10 +6,10 @@ Usage::
 
 Measures, on this machine:
 
-* the wall time of :func:`pals_mj.recording.record_run` as a fraction of the
+* the wall time of :func:`pals_mj.viz.recording.record_run` as a fraction of the
   wall time of the simulation it records (``Simulation.run``), for a 5 s bump run
   at 20 km/h and a 10 s ISO 8608 class C run at 100 km/h (the goal: <= 10 %);
-* frames per second of :func:`pals_mj.render.render_run` at 640x480 with the
+* frames per second of :func:`pals_mj.viz.render.render_run` at 640x480 with the
   ``fast`` and ``pretty`` presets, end to end (replay, render, overlay and H.264
   encoding; the goal: >= 30 fps with ``fast``).
 
@@ -48,7 +48,7 @@ def _cpu() -> str:
 
 
 def _gl_renderer() -> str:
-    from pals_mj import render
+    from pals_mj.viz import render
 
     m = mujoco.MjModel.from_xml_string("<mujoco><worldbody/></mujoco>")
     r = render.open_renderer(m, 64, 48)

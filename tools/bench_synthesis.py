@@ -5,7 +5,7 @@ Usage: ``python tools/bench_synthesis.py [--repeat N] [--no-sb10ad]``
 Figures: plant build, bracketed SB10FD bisection (ours), SLICOT SB10AD's own
 gamma iteration (``control.hinfsyn``, single-threaded BLAS) for comparison,
 and gamma against the numerical shifts (warp leak, eps_M, W_trk pole). The
-D-K iteration of :mod:`pals_mj.controllers.dk` has its own section to fill.
+D-K iteration of :mod:`pals_mj.controllers.synthesis.dk` has its own section to fill.
 """
 
 from __future__ import annotations
@@ -107,7 +107,7 @@ def main() -> None:
         "",
         "## D-K iteration (mu helper)",
         "",
-        "To be filled by the D-K benchmark of `pals_mj.controllers.dk`.",
+        "To be filled by the D-K benchmark of `pals_mj.controllers.synthesis.dk`.",
         "",
     ]
     OUT.write_text("\n".join(lines))

@@ -1,6 +1,6 @@
 """Planar kinematics of one double-wishbone + PALS corner (no MuJoCo).
 
-With the arm hinge axes parallel to x (see :class:`pals_mj.params.Hardpoints`)
+With the arm hinge axes parallel to x (see :class:`pals_mj.vehicle.params.Hardpoints`)
 the corner moves in the y-z plane of its axle: lower arm, upright and upper arm
 form a four-bar linkage, and the rocker-pushrod is a second four-bar on the
 lower arm. This module solves both in closed form (circle intersections) and

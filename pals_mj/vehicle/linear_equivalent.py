@@ -5,7 +5,7 @@ equivalent model (Section II-B): the controllers package builds its state-space
 model from a :class:`LinearEquivalentParams`, never from its own copy of the
 numbers. Derived quantities (installation ratio, beta, effective unsprung mass,
 the rotor inerter) come from the planar suspension kinematics of
-:mod:`pals_mj.kinematics`, which a test checks against the MJCF model.
+:mod:`pals_mj.vehicle.kinematics`, which a test checks against the MJCF model.
 
 Sign conventions (ISO 8855, shared with the simulation's sensor layer):
 

@@ -1,6 +1,6 @@
 """Suspension ratios measured on the compiled MuJoCo model (constraint Jacobians).
 
-Independent of :mod:`pals_mj.kinematics` (which solves the same hardpoints in
+Independent of :mod:`pals_mj.vehicle.kinematics` (which solves the same hardpoints in
 closed form): here the one-dimensional null space of a corner's loop-closure
 constraint Jacobian gives its motion, with the chassis and steering rack held.
 """

@@ -3,7 +3,7 @@
 ``assets/suv_pals.xml`` is ``build_mjcf(VehicleParams())`` written to disk; a
 test regenerates it and fails if the two differ, so the shipped model can never
 drift from the parameter set. Runtime variants (payload, a user's parameters)
-are built from the parameters directly (:func:`pals_mj.model.load_model`).
+are built from the parameters directly (:func:`pals_mj.vehicle.model.load_model`).
 
 Topology per corner (prefix FL_, FR_, RL_, RR_), written at the design pose:
 
@@ -15,7 +15,7 @@ Topology per corner (prefix FL_, FR_, RL_, RR_), written at the design pose:
 
 ``···`` are equality constraints (connect, tendon length) or spatial tendons.
 The damper force, the tire forces and the drive torques are force elements
-written each physics step by :mod:`pals_mj.forces` through the ``*_damper``
+written each physics step by :mod:`pals_mj.physics.forces` through the ``*_damper``
 and ``*_drive`` actuators and ``xfrc_applied``.
 """
 
@@ -63,7 +63,7 @@ def build_mjcf(vp: VehicleParams | None = None) -> str:
     """Return the MJCF text of the car at M_nom (no ground; scenes include it).
 
     ``vp.sprung_mass_kg`` is ignored here: the design car is written at the
-    nominal sprung mass and payload is applied by :func:`pals_mj.model.load_model`.
+    nominal sprung mass and payload is applied by :func:`pals_mj.vehicle.model.load_model`.
     """
     vp = vp or VehicleParams()
     L: list[str] = []

@@ -1,7 +1,7 @@
 """Typed, validated vehicle parameters: the one source of truth.
 
-Both the MJCF model (:mod:`pals_mj.mjcf`) and the linear equivalent model
-(:mod:`pals_mj.controllers.linear_model`, via :func:`pals_mj.linear_equivalent`)
+Both the MJCF model (:mod:`pals_mj.vehicle.mjcf`) and the linear equivalent model
+(:mod:`pals_mj.controllers.synthesis.linear_model`, via :func:`pals_mj.vehicle.linear_equivalent`)
 are built from a :class:`VehicleParams`. Every field carries its unit in its
 name or docstring and its source in ``docs/parameters.md``.
 

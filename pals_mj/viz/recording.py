@@ -286,7 +286,7 @@ def record_run(
     Parameters
     ----------
     result : RunResult
-        The run (``Simulation.run()`` or :func:`pals_mj.output.load_run`). Every
+        The run (``Simulation.run()`` or :func:`pals_mj.outputs.load_run`). Every
         numeric signal with one value (or one row) per log time ``t`` is
         plotted; ``qpos`` at ``t_pose`` drives the 3D scene.
     path : str or Path

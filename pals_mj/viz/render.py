@@ -199,7 +199,7 @@ def scene_model(run: RunResult, preset: str | Preset = "fast", *, width: int = 6
                 height: int = 480) -> mujoco.MjModel:
     """The model a run used, dressed for rendering (lights, road texture, sky).
 
-    The spec :func:`pals_mj.model.load_model` compiles (same car at the run's
+    The spec :func:`pals_mj.vehicle.model.load_model` compiles (same car at the run's
     payload, same road from the run's scenario) plus visual-only elements, so
     the saved ``qpos`` replays exactly.
 
