@@ -33,15 +33,21 @@ def test_pals_run_writes_documented_outputs(tmp_path):
 @pytest.mark.parametrize(
     "args, text",
     [
-        (["--payload", "5000"], "sprung_mass_kg = 5000.0 is outside the allowed range"),
-        (["--road", "cobbles"], "road = 'cobbles' must be one of flat, bump, iso8608"),
-        (["--road", "iso8608", "--road-class", "K"], "road_class = 'K'"),
-        (["--speed", "-3"], "speed_kmh = -3.0 is outside the allowed range [0.0, 250.0]"),
-        (["--controller", "nonsense"], "nonsense"),
+        (["--payload", "5000"], "--payload 5000.0 is outside the allowed range"),
+        (["--sprung-mass", "100"], "--sprung-mass 100.0 is outside the allowed range"),
+        (["--road", "cobbles"], "--road 'cobbles' must be one of flat, bump, iso8608"),
+        (["--road", "iso8608", "--road-class", "K"], "--road-class 'K'"),
+        (["--speed", "-3"], "--speed -3.0 is outside the allowed range [0.0, 250.0]"),
+        (["--controller", "nonsense"], "--controller nonsense"),
+        (["--road-class", "D"], "--road-class do(es) not apply to --road bump"),
+        (["--road", "iso8608", "--bump-height", "0.1"], "--bump-height do(es) not apply"),
+        (["--bump-height", "0.5"], "--bump-height 0.5 is outside the allowed range"),
     ],
 )
 def test_pals_run_rejects_bad_options(tmp_path, capsys, args, text):
     rc = main(["run", *args, "--out", str(tmp_path / "x"), "--quiet"])
     assert rc == 2
-    assert text in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert text in err
+    assert err.strip().count("\n") == 0, f"one line expected, got {err!r}"
     assert not (tmp_path / "x").exists()

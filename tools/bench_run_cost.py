@@ -25,8 +25,8 @@ def _runner(sc: Scenario):
 
         return lambda: run_scenario(sc)
     except ImportError:  # before the structure move (kept for the record)
-        from pals_mj.controllers.runtime.registry import make_controller
-        from pals_mj.sim.loop import Simulation
+        from pals_mj.controllers.registry import make_controller
+        from pals_mj.simulation import Simulation
 
         def go():
             Simulation(sc.vehicle(), make_controller(sc.controller), sc.sim_config(),
@@ -37,8 +37,8 @@ def _runner(sc: Scenario):
 def bare_step_s(sc: Scenario, n: int = 2000, repeats: int = 5) -> float:
     try:
         from pals_mj.vehicle.model import load_model
-    except ImportError:
-        from pals_mj.vehicle.model import load_model
+    except ImportError:  # before the structure move
+        from pals_mj.model import load_model
     m = load_model(sc.vehicle(), sc.heightfield())
     d = mujoco.MjData(m)
     mujoco.mj_resetDataKeyframe(m, d, 0)

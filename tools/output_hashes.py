@@ -45,8 +45,8 @@ def run(name: str, kw: dict) -> dict[str, np.ndarray]:
     try:
         from pals_mj.scenario import run_scenario
     except ImportError:  # before the structure move (kept for the record)
-        from pals_mj.controllers.runtime.registry import make_controller
-        from pals_mj.sim.loop import Simulation
+        from pals_mj.controllers.registry import make_controller
+        from pals_mj.simulation import Simulation
 
         sim = Simulation(sc.vehicle(), make_controller(sc.controller), sc.sim_config(),
                          heightfield=sc.heightfield())

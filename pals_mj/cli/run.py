@@ -1,97 +1,215 @@
 """``pals run``: simulate one scenario and write its time series and metrics.
 
-Thin: parses the options into a :class:`~pals_mj.scenario.Scenario`, calls
-:func:`~pals_mj.scenario.run_scenario`, computes the metrics once
-(:mod:`pals_mj.analysis.metrics`) and writes the run folder (:mod:`pals_mj.outputs`).
+Thin: parses the options into a :class:`~pals_mj.scenario.Scenario`, checks the
+output paths, calls :func:`~pals_mj.scenario.run_scenario`, computes the
+metrics once (:mod:`pals_mj.analysis.metrics`) and writes the run folder whole
+(:mod:`pals_mj.outputs`: staged, then renamed into place).
+
+Exit codes: 0 done; 2 a bad option or output path (one line, before any
+simulation); 3 the simulation diverged; 130 interrupted (Ctrl-C), nothing
+written that looks finished.
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import re
 import sys
 import time
 from pathlib import Path
 
 from pals_mj.vehicle.params import SPRUNG_MASS_NOMINAL_KG, ParameterError
 
-DEFAULT_OUT = "runs/default"
+RUNS_DIR = "runs"
+EXIT_BAD_INPUT, EXIT_DIVERGED, EXIT_INTERRUPTED = 2, 3, 130
+
+#: Scenario field -> the option a user types (errors speak in the user's words).
+FLAGS: dict[str, str] = {
+    "road": "--road",
+    "road_class": "--road-class",
+    "speed_kmh": "--speed",
+    "sprung_mass_kg": "--sprung-mass",
+    "duration_s": "--duration",
+    "seed": "--seed",
+    "bump_height_m": "--bump-height",
+    "bump_length_m": "--bump-length",
+    "controller": "--controller",
+}
+
+
+class _FlagAction(argparse.Action):
+    """Stores the value and remembers which of the option's names was typed."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        setattr(namespace, self.dest, values)
+        typed = dict(getattr(namespace, "typed_flags", {}) or {})
+        typed[self.dest] = option_string
+        namespace.typed_flags = typed
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--road", default="bump", help="flat | bump | iso8608 (default bump)")
-    p.add_argument("--road-class", default="C", help="ISO 8608 class A-H (default C)")
+    p.add_argument("--road-class", default=None,
+                   help="ISO 8608 class A-H (default C; iso8608 road only)")
     p.add_argument("--speed", type=float, default=None,
                    help="speed in km/h (default 20 on the bump, 100 otherwise)")
-    p.add_argument("--payload", type=float, default=SPRUNG_MASS_NOMINAL_KG,
-                   help=f"sprung mass in kg, 2403..2997 (default {SPRUNG_MASS_NOMINAL_KG:g} "
-                   "= M_nom)")
+    p.add_argument("--sprung-mass", "--payload", dest="sprung_mass", type=float,
+                   default=SPRUNG_MASS_NOMINAL_KG, action=_FlagAction,
+                   help="total sprung mass M_s in kg (car plus payload), 2403..2997 "
+                   f"(default {SPRUNG_MASS_NOMINAL_KG:g} = M_nom); --payload is the old name")
     p.add_argument("--duration", type=float, default=None,
                    help="simulated time in s (default 5 on the bump, 10 otherwise)")
-    p.add_argument("--seed", type=int, default=0, help="road seed (iso8608)")
+    p.add_argument("--seed", type=int, default=None,
+                   help="road seed (default 0; iso8608 road only)")
+    p.add_argument("--bump-height", type=float, default=None,
+                   help="bump height in m (default 0.05; bump road only)")
+    p.add_argument("--bump-length", type=float, default=None,
+                   help="bump length in m (default 2; bump road only)")
     p.add_argument("--controller", default="passive", help="controller name (default passive)")
-    p.add_argument("--out", default=DEFAULT_OUT, help=f"output folder (default {DEFAULT_OUT})")
+    p.add_argument("--out", default=None,
+                   help=f"output folder (default {RUNS_DIR}/<scenario>, replaced when rerun)")
+    p.add_argument("--force", action="store_true",
+                   help="replace an existing --out folder (default: refuse it)")
     p.add_argument("--rerun", default=None, metavar="FILE.rrd", help="also write a rerun recording")
     p.add_argument("--no-plot", action="store_true", help="do not write summary.png")
     p.add_argument("--quiet", action="store_true", help="no progress output")
 
 
+def scenario_slug(sc) -> str:
+    """A folder name that says what ran: controller, road, speed, sprung mass, seed."""
+    road = {"iso8608": f"iso{sc.road_class}", "bump": "bump", "flat": "flat"}[sc.road]
+    parts = [sc.controller.replace(":", "_").replace("/", "_"), road,
+             f"{sc.speed_kmh:g}kmh", f"{sc.sprung_mass_kg:g}kg"]
+    if sc.road == "iso8608":
+        parts.append(f"seed{sc.seed}")
+    return "-".join(parts)
+
+
+def _user_words(msg: str, typed: dict[str, str]) -> str:
+    """``sprung_mass_kg = 5000.0 is ...`` -> ``--sprung-mass 5000.0 is ...``."""
+    m = re.match(r"(\w+) = ", msg)
+    if m and m.group(1) in FLAGS:
+        field = m.group(1)
+        flag = typed.get("sprung_mass") if field == "sprung_mass_kg" else None
+        flag = flag or FLAGS[field]
+        msg = f"{flag} {msg[m.end():]}"
+        if field == "sprung_mass_kg":
+            msg += " (kg, the total sprung mass: M_nom 2700 kg +- 11 %)"
+    return msg
+
+
+def _scenario(args: argparse.Namespace):
+    from pals_mj.scenario import Scenario
+
+    bump = args.road == "bump"
+    ignored = []
+    if args.road != "iso8608":
+        ignored += [f for f, v in (("--road-class", args.road_class), ("--seed", args.seed))
+                    if v is not None]
+    if args.road != "bump":
+        ignored += [f for f, v in (("--bump-height", args.bump_height),
+                                   ("--bump-length", args.bump_length)) if v is not None]
+    if ignored:
+        raise ParameterError(f"{', '.join(ignored)} do(es) not apply to --road {args.road}")
+    kw = dict(
+        road=args.road,
+        speed_kmh=args.speed if args.speed is not None else (20.0 if bump else 100.0),
+        sprung_mass_kg=args.sprung_mass,
+        duration_s=args.duration if args.duration is not None else (5.0 if bump else 10.0),
+        controller=args.controller,
+    )
+    for field, value in (("road_class", args.road_class), ("seed", args.seed),
+                         ("bump_height_m", args.bump_height),
+                         ("bump_length_m", args.bump_length)):
+        if value is not None:
+            kw[field] = value
+    return Scenario(**kw)
+
+
 def main(args: argparse.Namespace) -> int:
     from pals_mj.analysis.metrics import summary
     from pals_mj.controllers.runtime.registry import make_controller
-    from pals_mj.outputs import save_run
-    from pals_mj.scenario import Scenario, run_scenario
+    from pals_mj.outputs import (
+        OutputPathError,
+        atomic_file,
+        check_output_dir,
+        check_output_file,
+        staged_dir,
+        write_run_files,
+    )
+    from pals_mj.scenario import run_scenario
     from pals_mj.sim.guard import SimulationDiverged
 
-    bump = args.road == "bump"
+    def fail(msg: str) -> int:
+        print(f"pals run: error: {msg}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+
+    typed = getattr(args, "typed_flags", {}) or {}
     try:
-        sc = Scenario(
-            road=args.road,
-            road_class=args.road_class,
-            speed_kmh=args.speed if args.speed is not None else (20.0 if bump else 100.0),
-            sprung_mass_kg=args.payload,
-            duration_s=args.duration if args.duration is not None else (5.0 if bump else 10.0),
-            seed=args.seed,
-            controller=args.controller,
-        )
-        controller = make_controller(sc.controller)
+        sc = _scenario(args)
     except (ParameterError, ValueError) as e:
-        print(f"pals run: error: {e}", file=sys.stderr)
-        return 2
+        return fail(_user_words(str(e), typed))
+    try:
+        controller = make_controller(sc.controller)
+    except (ParameterError, ValueError, FileNotFoundError, TypeError) as e:
+        return fail(f"--controller {sc.controller}: {e}")
+    explicit_out = args.out is not None
+    out = Path(args.out) if explicit_out else Path(RUNS_DIR) / scenario_slug(sc)
+    replace = args.force or not explicit_out
+    try:
+        check_output_dir(out, replace=replace)
+        if args.rerun:
+            check_output_file(args.rerun, suffix=".rrd")
+    except OutputPathError as e:
+        return fail(str(e))
+
     log = (lambda *a: None) if args.quiet else (lambda *a: print(*a, file=sys.stderr))
     log(f"pals run: {sc.road} road, {sc.speed_kmh:g} km/h, M_s = {sc.sprung_mass_kg:g} kg, "
-        f"{sc.duration_s:g} s, controller {sc.controller}")
+        f"{sc.duration_s:g} s, controller {sc.controller} -> {out}")
     t0 = time.perf_counter()
+    sim_t = [0.0]
+    folder_done = False
 
     def progress(t, total):
+        sim_t[0] = t
         log(f"  t = {t:5.1f} / {total:g} s  ({time.perf_counter() - t0:5.1f} s wall)")
 
     try:
-        result = run_scenario(sc, controller, progress=None if args.quiet else progress)
+        result = run_scenario(sc, controller, progress=progress)
+        run_wall = time.perf_counter() - t0
+        metrics = summary(result.signals)
+        with staged_dir(out, replace=replace) as tmp:
+            write_run_files(result, tmp, scenario=dataclasses.asdict(sc), metrics=metrics)
+            if not args.no_plot:
+                from pals_mj.viz.plots import plot_run
+
+                title = (f"{sc.controller} on {sc.road}"
+                         f"{' ' + sc.road_class if sc.road == 'iso8608' else ''}, "
+                         f"{sc.speed_kmh:g} km/h, M_s = {sc.sprung_mass_kg:g} kg")
+                plot_run(result, tmp / "summary.png", title=title)
+        folder_done = True
+        if args.rerun:
+            from pals_mj.vehicle.model import load_model
+            from pals_mj.viz.recording import record_run
+
+            with atomic_file(args.rerun) as tmp_rrd:
+                record_run(result, tmp_rrd, model=load_model(sc.vehicle(), sc.heightfield()))
+            log(f"  rerun recording: {args.rerun}")
     except SimulationDiverged as e:
         print(f"pals run: {e}", file=sys.stderr)
-        return 3
-    run_wall = time.perf_counter() - t0
-    metrics = summary(result.signals)
-    out = save_run(result, Path(args.out), scenario=dataclasses.asdict(sc), metrics=metrics)
-    if not args.no_plot:
-        from pals_mj.viz.plots import plot_run
-
-        title = (f"{sc.controller} on {sc.road}"
-                 f"{' ' + sc.road_class if sc.road == 'iso8608' else ''}, "
-                 f"{sc.speed_kmh:g} km/h, M_s = {sc.sprung_mass_kg:g} kg")
-        plot_run(result, out / "summary.png", title=title)
-    if args.rerun:
-        from pals_mj.vehicle.model import load_model
-        from pals_mj.viz.recording import record_run
-
-        record_run(result, args.rerun, model=load_model(sc.vehicle(), sc.heightfield()))
-        log(f"  rerun recording: {args.rerun}")
+        return EXIT_DIVERGED
+    except KeyboardInterrupt:
+        what = (f"{out} is complete, the recording {args.rerun} was not written" if folder_done
+                else f"nothing written to {out}")
+        print(f"pals run: interrupted (simulated t = {sim_t[0]:.1f} s); {what}", file=sys.stderr)
+        return EXIT_INTERRUPTED
     wall = time.perf_counter() - t0
     settle_s = result.meta["config"]["settle_s"]
     m = metrics
-    log(f"done in {wall:.1f} s wall (simulation {run_wall:.1f} s incl. settling, "
-        f"{(sc.duration_s + settle_s) / run_wall:.1f}x real time) -> {out}")
+    log(f"done in {wall:.1f} s wall: simulation {run_wall:.1f} s incl. settling "
+        f"({(sc.duration_s + settle_s) / run_wall:.1f}x real time), outputs "
+        f"{wall - run_wall:.1f} s -> {out}")
     log(f"  heave acc RMS {m['heave_acc']['rms']:.3f} m/s^2, p2p {m['heave_acc']['p2p']:.3f}; "
         f"max loop gap {m['loop_gap_max_m'] * 1e3:.4f} mm; min tire load "
         f"{m['min_tire_load_N']:.0f} N")

@@ -26,6 +26,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--web", action="store_true",
                    help="serve the web viewer over HTTP instead (works without a display)")
     p.add_argument("--web-port", type=int, default=9090, help="HTTP port of --web (default 9090)")
+    p.add_argument("--bind", default="127.0.0.1",
+                   help="address --web listens on (default 127.0.0.1, this machine only; "
+                   "0.0.0.0 opens it to the network)")
     p.add_argument("--print-command", action="store_true",
                    help="print the viewer command instead of running it")
 
@@ -85,7 +88,8 @@ def main(args: argparse.Namespace) -> int:
              "(pip install 'rerun-sdk>=0.41,<0.42'), which bundles it")
         return EXIT_NO_VIEWER
     if args.web:
-        cmd = [exe, "--serve-web", "--web-viewer-port", str(args.web_port), str(path)]
+        cmd = [exe, "--serve-web", "--bind", args.bind, "--web-viewer-port", str(args.web_port),
+               str(path)]
     else:
         cmd = [exe, str(path)]
     if args.print_command:
@@ -103,7 +107,8 @@ def main(args: argparse.Namespace) -> int:
         )
         return EXIT_NO_VIEWER
     if args.web:
-        print(f"pals view: serving {path} at http://localhost:{args.web_port} (Ctrl-C stops)",
+        host = "localhost" if args.bind in ("127.0.0.1", "::1", "localhost") else args.bind
+        print(f"pals view: serving {path} at http://{host}:{args.web_port} (Ctrl-C stops)",
               file=sys.stderr)
     try:
         return subprocess.call(cmd)
