@@ -22,9 +22,11 @@ from pals_mj.vehicle.params import (
     check_range,
 )
 
-__all__ = ["Scenario", "ROAD_KINDS", "run_scenario"]
+__all__ = ["Scenario", "ROAD_KINDS", "ROAD_COHERENCE", "run_scenario"]
 
 ROAD_KINDS = ("flat", "bump", "iso8608")
+#: Left/right track models of the ISO 8608 road (docs/roads.md).
+ROAD_COHERENCE = ("exponential", "independent")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -44,6 +46,9 @@ class Scenario:
     duration_s: float = 5.0
     seed: int = 0
     """Road seed (iso8608)."""
+    road_coherence: str = "exponential"
+    """Left/right tracks of the ISO road: 'exponential' (coherent at long wavelengths,
+    ``C(n) = exp(-2 n B)`` with B the mean track; docs/roads.md) or 'independent'."""
     controller: str = "passive"
     physics_dt_s: float = 0.001
     control_dt_s: float = 0.001
@@ -53,6 +58,9 @@ class Scenario:
     def __post_init__(self) -> None:
         if self.road not in ROAD_KINDS:
             raise ParameterError(f"road = {self.road!r} must be one of {', '.join(ROAD_KINDS)}")
+        if self.road_coherence not in ROAD_COHERENCE:
+            raise ParameterError(f"road_coherence = {self.road_coherence!r} must be one of "
+                                 f"{', '.join(ROAD_COHERENCE)}")
         if self.road_class not in ISO_ROAD_CLASSES:
             raise ParameterError(
                 f"road_class = {self.road_class!r} must be one of {', '.join(ISO_ROAD_CLASSES)}"
@@ -84,16 +92,17 @@ class Scenario:
         kw.update(overrides)
         return SimConfig(**kw)
 
-    def heightfield(self):
-        """The road as a heightfield (None for flat), long enough for the run."""
+    def road_profile(self):
+        """The two-track road profile (a :class:`pals_mj.roads.RoadProfile`; None for flat),
+        long enough for the run."""
         if self.road == "flat":
             return None
-        from pals_mj.roads import bump_profile, heightfield_from_profile, iso8608_profile
+        from pals_mj.roads import bump_profile, exponential_coherence, iso8608_profile
 
         v = self.speed_kmh / 3.6
         x0, x1 = -10.0, v * self.duration_s + 20.0
         if self.road == "bump":
-            prof = bump_profile(
+            return bump_profile(
                 height_m=self.bump_height_m,
                 bump_length_m=self.bump_length_m,
                 bump_start_m=self.bump_start_m,
@@ -101,15 +110,31 @@ class Scenario:
                 dx_m=min(0.01, self.road_dx_m),
                 x_start_m=x0,
             )
-        else:
-            prof = iso8608_profile(
-                self.road_class, seed=self.seed, length_m=x1 - x0, dx_m=self.road_dx_m / 2,
-                x_start_m=x0,
-            )
+        coherence = None
+        if self.road_coherence == "exponential":
+            coherence = exponential_coherence(track_m=road_track_m())
+        return iso8608_profile(
+            self.road_class, seed=self.seed, length_m=x1 - x0, dx_m=self.road_dx_m / 2,
+            x_start_m=x0, coherence=coherence,
+        )
+
+    def heightfield(self):
+        """The road as a heightfield (None for flat), long enough for the run."""
+        prof = self.road_profile()
+        if prof is None:
+            return None
+        from pals_mj.roads import heightfield_from_profile
+
         return heightfield_from_profile(prof, dx_m=self.road_dx_m)
 
     def replace(self, **kw) -> Scenario:
         return dataclasses.replace(self, **kw)
+
+
+def road_track_m(vp: VehicleParams | None = None) -> float:
+    """Lateral distance between the two road tracks (m): the car's mean track."""
+    vp = vp or VehicleParams()
+    return 0.5 * (vp.front.track_m + vp.rear.track_m)
 
 
 def run_scenario(

@@ -26,6 +26,21 @@ class NoisyTorque:
         return self.rng.uniform(-self.amp, self.amp, 4)
 
 
+class BadOutput:
+    """A user's controller that returns NaN, or the wrong shape (``kind="shape"``)."""
+
+    name = "bad-output"
+
+    def __init__(self, kind: str = "nan"):
+        self.kind = kind
+
+    def reset(self, control_period_s: float) -> None:
+        pass
+
+    def step(self, meas):
+        return np.array([np.nan, 0.0, 0.0, 0.0]) if self.kind == "nan" else np.zeros(3)
+
+
 def settled_sim(vp: VehicleParams | None = None, forces: ForceOptions | None = None,
                 settle_s: float = 3.0) -> Simulation:
     """A car settled at stand-still on flat ground (state ready to be stepped)."""

@@ -51,3 +51,21 @@ def test_pals_run_rejects_bad_options(tmp_path, capsys, args, text):
     assert text in err
     assert err.strip().count("\n") == 0, f"one line expected, got {err!r}"
     assert not (tmp_path / "x").exists()
+
+
+@pytest.mark.parametrize("name", ["helpers:BadOutput"])
+def test_a_user_controller_returning_nan_is_one_line(tmp_path, capsys, name):
+    rc = main(["run", "--controller", name, "--duration", "0.2", "--out", str(tmp_path / "x"),
+               "--quiet"])
+    err = capsys.readouterr().err
+    assert rc == 2
+    assert err.startswith("pals run: error: --controller helpers:BadOutput: controller "
+                          "'bad-output' returned")
+    assert err.strip().count("\n") == 0
+    assert not (tmp_path / "x").exists()
+
+
+def test_render_rejects_a_negative_end_time(tmp_path, capsys):
+    rc = main(["render", str(tmp_path), "--t-end", "-1", "--quiet"])
+    assert rc == 2
+    assert "--t-end -1.0 must be a number > 0" in capsys.readouterr().err

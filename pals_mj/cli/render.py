@@ -45,6 +45,10 @@ def main(args: argparse.Namespace) -> int:
     """Run ``pals render``; returns the exit status."""
     from pals_mj.viz.render import CameraSpec, RenderBackendError, render_run
 
+    for flag, val in (("--t-end", args.t_end), ("--fps", args.fps)):
+        if val is not None and not (val == val and 0 < val < float("inf")):
+            print(f"pals render: error: {flag} {val} must be a number > 0", file=sys.stderr)
+            return EXIT_BAD_INPUT
     run_dir = Path(args.run_dir)
     out = Path(args.out) if args.out else run_dir / (
         "side_by_side.mp4" if args.side_by_side else "video.mp4")

@@ -95,7 +95,7 @@ def _user_words(msg: str, typed: dict[str, str]) -> str:
         flag = flag or FLAGS[field]
         msg = f"{flag} {msg[m.end():]}"
         if field == "sprung_mass_kg":
-            msg += " (kg, the total sprung mass: M_nom 2700 kg +- 11 %)"
+            msg += f" (kg, the total sprung mass: M_nom {SPRUNG_MASS_NOMINAL_KG:g} kg +- 11 %)"
     return msg
 
 
@@ -139,7 +139,7 @@ def main(args: argparse.Namespace) -> int:
         write_run_files,
     )
     from pals_mj.scenario import run_scenario
-    from pals_mj.sim.guard import SimulationDiverged
+    from pals_mj.sim.guard import ControllerOutputError, SimulationDiverged
 
     def fail(msg: str) -> int:
         print(f"pals run: error: {msg}", file=sys.stderr)
@@ -199,6 +199,8 @@ def main(args: argparse.Namespace) -> int:
     except SimulationDiverged as e:
         print(f"pals run: {e}", file=sys.stderr)
         return EXIT_DIVERGED
+    except ControllerOutputError as e:
+        return fail(f"--controller {sc.controller}: {e}")
     except KeyboardInterrupt:
         what = (f"{out} is complete, the recording {args.rerun} was not written" if folder_done
                 else f"nothing written to {out}")

@@ -33,6 +33,9 @@ class SimConfig:
     """Divergence/warning check period (s); a run stops within this of blowing up."""
     max_velocity: float = 500.0
     """Divergence bound on |qvel| (m/s or rad/s; wheel spin excluded)."""
+    max_loop_gap_m: float = 1e-4
+    """Bound on the loop-closure gap (m): beyond it the linkage is no longer the
+    model's (a road too rough for the speed, docs/roads.md) and the run stops."""
 
     def __post_init__(self) -> None:
         check = check_range
@@ -46,6 +49,7 @@ class SimConfig:
         check("check_dt_s", self.check_dt_s, self.control_dt_s, 1.0)
         check("x_start_m", self.x_start_m, -1e5, 1e5)
         check("max_velocity", self.max_velocity, 0.0, 1e6, lo_open=True)
+        check("max_loop_gap_m", self.max_loop_gap_m, 0.0, 0.1, lo_open=True)
         for n, a, b in (
             ("control_dt_s", self.control_dt_s, self.physics_dt_s),
             ("log_dt_s", self.log_dt_s, self.control_dt_s),

@@ -7,7 +7,7 @@ import numpy as np
 
 from pals_mj.conventions import quat_to_rpy
 
-__all__ = ["SimulationDiverged", "DivergenceGuard"]
+__all__ = ["SimulationDiverged", "ControllerOutputError", "DivergenceGuard"]
 
 
 class SimulationDiverged(RuntimeError):
@@ -17,6 +17,10 @@ class SimulationDiverged(RuntimeError):
         self.t, self.reason, self.state = t, reason, state
         detail = ", ".join(f"{k}={v}" for k, v in state.items())
         super().__init__(f"simulation diverged at t = {t:.4f} s: {reason} ({detail})")
+
+
+class ControllerOutputError(ValueError):
+    """A controller returned something other than four finite torques (N m)."""
 
 
 class DivergenceGuard:
@@ -31,6 +35,8 @@ class DivergenceGuard:
         DOF addresses of the wheel spin joints (excluded from the velocity bound).
     max_velocity : float
         Bound on |qvel| (m/s or rad/s).
+    max_loop_gap_m : float
+        Bound on the largest loop-closure (equality) violation (m).
     tire_load : callable
         Returns the four tire normal forces (N), for the snapshot.
     """
@@ -38,11 +44,12 @@ class DivergenceGuard:
     CHASSIS_Z_RANGE_M = (0.1, 3.0)
 
     def __init__(self, model: mujoco.MjModel, chassis: int, wheel_dofs, max_velocity: float,
-                 tire_load):
+                 tire_load, max_loop_gap_m: float = 1e-4):
         self.model = model
         self.chassis = chassis
         self.wheel_dofs = list(wheel_dofs)
         self.max_velocity = max_velocity
+        self.max_loop_gap_m = max_loop_gap_m
         self.tire_load = tire_load
 
     def check(self, t: float, d: mujoco.MjData) -> None:
@@ -63,6 +70,13 @@ class DivergenceGuard:
                 t, f"|qvel[{j}]| (joint {joint}) = {v[j]:.3g} exceeds {self.max_velocity}",
                 self.snapshot(d),
             )
+        ne = int(d.ne)
+        gap = float(np.max(np.abs(d.efc_pos[:ne]))) if ne else 0.0
+        if gap > self.max_loop_gap_m:
+            raise SimulationDiverged(
+                t, f"loop-closure gap {gap * 1e3:.3f} mm exceeds {self.max_loop_gap_m * 1e3:g} mm: "
+                "the suspension left what the model resolves (road too rough for this speed?)",
+                self.snapshot(d))
         z = d.xpos[self.chassis][2]
         lo, hi = self.CHASSIS_Z_RANGE_M
         if not (lo < z < hi):

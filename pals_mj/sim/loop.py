@@ -21,8 +21,9 @@ from pals_mj.conventions import COLUMNS, N_COLUMNS
 from pals_mj.drivers.straight import StraightLineDriver
 from pals_mj.interface import Controller, Driver, Measurements
 from pals_mj.physics.forces import FlatSurface, ForceElements, RoadSurface
+from pals_mj.roads.heightfield import OutsideHeightfieldError
 from pals_mj.sim.config import SimConfig
-from pals_mj.sim.guard import DivergenceGuard, SimulationDiverged
+from pals_mj.sim.guard import ControllerOutputError, DivergenceGuard, SimulationDiverged
 from pals_mj.sim.launch import settle_and_launch
 from pals_mj.sim.log import RunLog, RunResult, run_meta
 from pals_mj.sim.sensing import CORNER_SIGNALS, SCALAR_SIGNALS, sense
@@ -94,7 +95,8 @@ class Simulation:
         self.rocker_act = [m.actuator(n).id for n in names.ROCKER_MOTORS]
         self.steer_act = m.actuator(names.STEERING).id
         self.guard = DivergenceGuard(m, self.chassis, self.wheel_dofadr, self.cfg.max_velocity,
-                                     lambda: self.forces.normal_force)
+                                     lambda: self.forces.normal_force,
+                                     max_loop_gap_m=self.cfg.max_loop_gap_m)
         # Design geometry: wheel centres in the chassis frame, tire static deflection.
         mujoco.mj_resetDataKeyframe(m, self.data, 0)
         mujoco.mj_forward(m, self.data)
@@ -212,7 +214,16 @@ class Simulation:
         """Reset, settle, and simulate ``duration_s``; return the logged signals.
 
         ``progress``: optional callable ``progress(t, duration)`` called ~1 Hz sim time.
+        A wheel leaving the road surface stops the run like any divergence
+        (:class:`SimulationDiverged` with the time and the state).
         """
+        try:
+            return self._run(progress)
+        except OutsideHeightfieldError as e:
+            raise SimulationDiverged(self.t, f"a wheel left the road surface ({e})",
+                                     self._snapshot()) from None
+
+    def _run(self, progress) -> RunResult:
         cfg = self.cfg
         self.reset()
         m, d = self.model, self.data
@@ -236,11 +247,17 @@ class Simulation:
                 log.append(self.t, self._row, d.qpos)
             if k == n_ctrl:
                 break
-            demand = np.asarray(self.controller.step(meas), dtype=float)
+            out = self.controller.step(meas)
+            try:
+                demand = np.asarray(out, dtype=float)
+            except (TypeError, ValueError) as e:
+                raise ControllerOutputError(
+                    f"controller {self.controller.name!r} returned {out!r} at "
+                    f"t = {self.t:.4f} s: not 4 rocker torques (N m) ({e})") from e
             if demand.shape != (4,) or not np.all(np.isfinite(demand)):
-                raise ValueError(
-                    f"controller {self.controller.name!r} returned {demand!r}: "
-                    "expected 4 finite rocker torques (N m)"
+                raise ControllerOutputError(
+                    f"controller {self.controller.name!r} returned {demand!r} at "
+                    f"t = {self.t:.4f} s: expected 4 finite rocker torques (N m)"
                 )
             self._demand = demand
             self.actuators.set_demand(demand)
