@@ -11,6 +11,7 @@ import dkpy
 import numpy as np
 import pytest
 
+from pals_mj.controllers.synthesis.certificate import mu_certificate
 from pals_mj.controllers.synthesis.dk import (
     blocks_from_structure,
     dk_iteration,
@@ -18,7 +19,7 @@ from pals_mj.controllers.synthesis.dk import (
     reduce_controller,
     scale_plant,
 )
-from pals_mj.controllers.synthesis.hinf import hinf_synthesis, lower_lft
+from pals_mj.controllers.synthesis.hinf import hinf_synthesis, lower_lft, single_threaded_blas
 from pals_mj.controllers.synthesis.mu import Block, default_omega, frequency_response, mu_analysis
 from pals_mj.controllers.synthesis.plant import generalized_plant
 from pals_mj.vehicle.linear_equivalent import linear_equivalent
@@ -108,7 +109,11 @@ def pals():
 
 
 def test_dk_beats_hinf_on_pals_plant_and_reduction_keeps_it(pals):
-    Pu, st, Pn, stn = pals
+    with single_threaded_blas():  # SLICOT and the SVDs: threaded BLAS is slower here
+        _dk_beats_hinf(*pals)
+
+
+def _dk_beats_hinf(Pu, st, Pn, stn):
     blocks = blocks_from_structure(st)
     assert [b.kind for b in blocks] == ["real", "real", "real", "full"]
     om = default_omega(60)
@@ -127,3 +132,13 @@ def test_dk_beats_hinf_on_pals_plant_and_reduction_keeps_it(pals):
     assert info["order"] < info["order_full"]
     assert np.all(np.linalg.eigvals(lower_lft(Pu, Kr, st.nmeas, st.ncon).A).real < 0)
     assert mur.peak <= 1.02 * res.mu.peak
+    # Whole axis: the reduced loop's mu at 1e4, 1e6 rad/s and at infinity stays
+    # within 2 % of the full loop's peak (grid extended, poles added, mu of D).
+    cert, _ = mu_certificate(lower_lft(Pu, Kr, st.nmeas, st.ncon), blocks, om, lower=False)
+    assert cert.peak <= 1.02 * info["mu_full_peak_axis"]
+    assert max(cert.high_frequency.values()) <= cert.peak
+    assert info["max_ratio"] <= 1.02
+    # A truncation keeps K's feedthrough: the loop's omega -> inf value is the full one's.
+    if info["method"] != "matchdc":
+        np.testing.assert_array_equal(np.asarray(Kr.D), np.asarray(res.K.D))
+        assert info["mu_reduced_inf"] == pytest.approx(info["mu_full_inf"], rel=1e-9)

@@ -5,7 +5,11 @@ fig1-9 from the vehicle parameter set
 (:func:`pals_mj.vehicle.linear_equivalent.linear_equivalent`), synthesize
 (:func:`~pals_mj.controllers.synthesis.hinf.hinf_synthesis` on the nominal plant,
 :func:`~pals_mj.controllers.synthesis.dk.synthesize_mu` on the uncertain one)
-and return the implemented controller ``M K`` with its report. Deterministic,
+and return the implemented controller ``M K`` with its report, which holds a
+whole-axis ``certificate`` (:mod:`~pals_mj.controllers.synthesis.certificate`:
+the nominal norm by AB13DD for H-inf; for mu the robust-performance bound on a
+grid covering every closed-loop pole, checked at 1e4, 1e6 rad/s and at
+omega -> inf, plus the nominal norm by AB13DD). Deterministic,
 so rerunning regenerates the shipped files (tests check this). Methods and
 figures: docs/control.md, docs/mu_synthesis.md.
 """
@@ -15,6 +19,7 @@ from __future__ import annotations
 import dataclasses
 
 from pals_mj.controllers.io import ControllerFile, software_versions
+from pals_mj.controllers.synthesis.certificate import hinf_certificate
 from pals_mj.controllers.synthesis.hinf import hinf_synthesis
 from pals_mj.controllers.synthesis.plant import generalized_plant, implemented_controller
 from pals_mj.controllers.synthesis.weights import Weights
@@ -53,10 +58,12 @@ def synthesize_hinf_controller(
     p, st = generalized_plant(lep, uncertain=False, weights=wts)
     k, cl, gamma, rep = hinf_synthesis(p, st.nmeas, st.ncon, rtol=rtol)
     mk = implemented_controller(k, wts)
+    cert = hinf_certificate(cl)
     report = {
         "method": "gamma bisection over SLICOT SB10FD, closed-loop norm verified by AB13DD "
         "and a frequency sweep from 1e-4 rad/s",
         "gamma": gamma,
+        "certificate": cert.as_dict(),
         "hinf": rep.as_dict(),
         "order_K": int(k.nstates),
         "order_implemented": int(mk.nstates),
@@ -104,10 +111,13 @@ def synthesize_mu_controller(
     report = {
         "method": "D-K iteration: complex mu upper bound with D scales (Osborne + BFGS) on a "
         "log frequency grid, order-1 minimum-phase D fits, H-inf K-steps by gamma bisection "
-        "over SB10FD with verified closed-loop norms; DC-matched balanced reduction certified "
-        "by mu",
+        "over SB10FD with verified closed-loop norms; closed-loop balanced truncation, "
+        "certified by mu over the whole axis (grid extended to 1e6 rad/s with the closed-loop "
+        "pole frequencies, and omega -> inf)",
         "mu": rep.as_dict(),
         "mu_peak": rep.mu_reduced,
+        "certificate": rep.certificate,
+        "nominal_certificate": rep.nominal_certificate,
         "order_K": int(k.nstates),
         "order_implemented": int(mk.nstates),
         "weights": wts.as_dict(),

@@ -2,7 +2,8 @@
 
 Thin: parses, then calls :mod:`pals_mj.controllers.synthesis.pipeline` (H-inf on
 the nominal plant, D-K mu on the uncertain one) and
-:mod:`pals_mj.controllers.synthesis.report`. ``--assets`` writes into the
+:mod:`pals_mj.controllers.synthesis.report` (and, with ``--report``,
+:mod:`pals_mj.controllers.synthesis.ride_report`). ``--assets`` writes into the
 package's ``assets`` folder, which is how the shipped defaults are made; the
 synthesis is deterministic, so rerunning it regenerates the shipped files (a
 test checks this). ``--kind all`` writes both ``hinf.json`` and ``mu.json``.
@@ -20,6 +21,7 @@ from pals_mj.controllers.synthesis.pipeline import (
     synthesize_mu_controller,
 )
 from pals_mj.controllers.synthesis.report import mu_certificates, plot_mu, plot_sigma
+from pals_mj.controllers.synthesis.ride_report import write_ride_report
 
 __all__ = [
     "add_arguments", "main", "synthesize_hinf_controller", "synthesize_mu_controller",
@@ -62,7 +64,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         action="store_true",
         help="also plot the closed-loop singular values (<kind>_sigma.png) and the "
         "robust-performance mu of each synthesized closed loop on the uncertain plant "
-        "(mu_report.png)",
+        "(mu_report.png), and write the weight-free physical ride report of the linear loop "
+        "(ride_report.md/.json/.png: road -> body accelerations, tire and suspension "
+        "deflections vs passive at the nominal and extreme payloads, static stiffness and "
+        "sag)",
     )
 
 
@@ -71,6 +76,7 @@ def main(args: argparse.Namespace) -> int:
     out = _assets_dir() if args.assets else Path(args.out_dir)
     out.mkdir(parents=True, exist_ok=True)
     synthesized: dict[str, object] = {}
+    implemented: dict[str, object] = {}
     kinds = ("hinf", "mu") if args.kind == "all" else (args.kind,)
     if "hinf" in kinds:
         cf, extra = synthesize_hinf_controller(rtol=args.rtol)
@@ -82,6 +88,7 @@ def main(args: argparse.Namespace) -> int:
             f"{rep['n_solves']} SB10FD solves, {rep['seconds']:.2f} s -> {path}"
         )
         synthesized["PALS-Hinf"] = extra["K"]
+        implemented["PALS-Hinf"] = cf.sys
         if args.report:
             plot_sigma(extra["CL"], out / "hinf_sigma.png", cf.report["gamma"])
     if "mu" in kinds:
@@ -96,11 +103,22 @@ def main(args: argparse.Namespace) -> int:
             f"{rep.seconds_dk + rep.seconds_reduction:.1f} s -> {path}"
         )
         synthesized["PALS-mu"] = extra["K"]
+        implemented["PALS-mu"] = cf.sys
+        cert = rep.certificate
+        print(
+            f"mu: whole-axis certificate {cert['peak']:.5g} at {cert['peak_rad_s']} rad/s "
+            f"({cert['peak_kind']}); at 1e4 / 1e6 rad/s / inf: "
+            + " / ".join(f"{cert['high_frequency'][k]:.4g}" for k in ("1e+04", "1e+06", "inf"))
+            + f"; nominal norm (AB13DD) {rep.nominal_certificate['peak']:.5g}"
+        )
     if args.report:
         res = mu_certificates(synthesized)
         plot_mu(res, out / "mu_report.png")
         for label, r in res.items():
             print(f"report: {label} robust-performance mu peak {r.peak:.5g} at "
                   f"{r.peak_omega:.4g} rad/s -> {out / 'mu_report.png'}")
+        paths = write_ride_report(implemented, out)
+        print(f"report: physical ride report (linear loop) -> {paths['md']}, {paths['json']}, "
+              f"{paths['png']}")
     return 0
 

@@ -1,0 +1,194 @@
+"""The physical synthesis report: independent references for the PSDs, the delay and the statics."""
+
+from __future__ import annotations
+
+import math
+
+import control as ct
+import numpy as np
+import pytest
+
+from pals_mj.controllers.io import MEAS_NAMES, load_controller
+from pals_mj.controllers.runtime.registry import controller_file_path
+from pals_mj.controllers.synthesis.linear_model import CORNERS, full_car
+from pals_mj.controllers.synthesis.ride_report import (
+    RoadSpec,
+    closed_loop_frf,
+    output_psd,
+    ride_markdown,
+    ride_report,
+    ride_table,
+    road_velocity_psd,
+    static_sag,
+    static_stiffness,
+)
+from pals_mj.roads.iso8608 import iso8608_gd_n0, iso8608_psd
+from pals_mj.vehicle.linear_equivalent import linear_equivalent
+from pals_mj.vehicle.params import G, VehicleParams
+
+
+@pytest.fixture(scope="module")
+def lep():
+    return linear_equivalent()
+
+
+def _hand_matrices(lep):
+    """The 7-DOF mass, damping and stiffness matrices, written out from the parameters."""
+    x = np.array([lep.a_f_m, lep.a_f_m, -lep.a_r_m, -lep.a_r_m])
+    y = np.array([lep.track_f_m, -lep.track_f_m, lep.track_r_m, -lep.track_r_m]) / 2
+    ax = [0, 0, 1, 1]
+    e = np.zeros((4, 7))  # suspension compression = z_u_i - (z_s - x_i theta + y_i phi)
+    for i in range(4):
+        e[i, :3] = [-1.0, x[i], -y[i]]
+        e[i, 3 + i] = 1.0
+    u = np.hstack([np.zeros((4, 3)), np.eye(4)])
+    b = np.diag(np.asarray(lep.inerter_kg)[ax])
+    m = np.diag([lep.sprung_mass_kg, lep.pitch_inertia_kgm2, lep.roll_inertia_kgm2,
+                 *np.asarray(lep.unsprung_mass_kg)[ax]]) + e.T @ b @ e
+    ks = np.diag(np.asarray(lep.k_eq_N_per_m)[ax])
+    cs = np.diag(np.asarray(lep.c_eq_Ns_per_m)[ax])
+    kt, ct_ = lep.k_t_N_per_m * np.eye(4), lep.c_t_Ns_per_m * np.eye(4)
+    return m, e.T @ cs @ e + u.T @ ct_ @ u, e.T @ ks @ e + u.T @ kt @ u, u, kt, ct_
+
+
+def test_road_velocity_psd_is_the_iso8608_displacement_psd_differentiated():
+    road = RoadSpec("C", 100.0)
+    v = road.speed_m_s
+    for f in (0.5, 3.0, 11.0):
+        gz = iso8608_psd(f / v, iso8608_gd_n0("C")) / v  # m^2/Hz
+        assert road_velocity_psd(road) == pytest.approx((2 * math.pi * f) ** 2 * gz, rel=1e-12)
+
+
+def test_passive_heave_acceleration_psd_equals_a_hand_built_7dof_calculation(lep):
+    road = RoadSpec()
+    f = np.array([0.7, 1.3, 4.0, 6.5, 11.0])
+    w = 2 * np.pi * f
+    h_o, _ = closed_loop_frf(lep, None, w)
+    tau = (lep.a_f_m + lep.a_r_m) / road.speed_m_s
+    got = output_psd(h_o, w, tau, road_velocity_psd(road))[:, 0]
+    # Reference: displacement road input, second-order equations, ISO PSD from roads/.
+    m, c, k, u, kt, ctt = _hand_matrices(lep)
+    ref = np.empty(f.size)
+    gd = iso8608_psd(f / road.speed_m_s, iso8608_gd_n0("C")) / road.speed_m_s
+    for i, wi in enumerate(w):
+        dyn = -wi**2 * m + 1j * wi * c + k
+        h_q = np.linalg.solve(dyn, u.T @ (kt + 1j * wi * ctt))  # q per unit road height
+        h_acc = -wi**2 * h_q[0]
+        e = np.exp(-1j * wi * tau)
+        ref[i] = gd[i] * (abs(h_acc[0] + h_acc[2] * e) ** 2 + abs(h_acc[1] + h_acc[3] * e) ** 2)
+    np.testing.assert_allclose(got, ref, rtol=1e-9)
+
+
+def test_rear_delay_matches_a_time_domain_simulation_with_the_exact_delay(lep):
+    # Left track: road height a sin(w1 t) at the front, a sin(w1 (t - tau)) at the rear
+    # (sampled exactly: no Pade); right track at w2. The steady-state amplitude of
+    # zdd_s at each frequency must be |H_front + H_rear e^{-j w tau}| of that track.
+    road = RoadSpec(speed_kmh=60.0)
+    tau = (lep.a_f_m + lep.a_r_m) / road.speed_m_s
+    w1, w2, a = 2 * np.pi * 2.3, 2 * np.pi * 5.1, 0.01
+    t = np.arange(0.0, 24.0, 5e-4)
+    vel = lambda w, s: a * w * np.cos(w * (t - s))  # noqa: E731
+    zrd = np.vstack([vel(w1, 0.0), vel(w2, 0.0), vel(w1, tau), vel(w2, tau)])
+    car = full_car(lep)
+    uin = np.vstack([zrd, np.zeros((6, t.size))])
+    resp = ct.forced_response(car, t, uin)
+    zdd = np.asarray(resp.outputs)[0]
+    keep = t >= 14.0
+    tt, yy = t[keep], zdd[keep]
+    basis = np.column_stack([np.cos(w1 * tt), np.sin(w1 * tt), np.cos(w2 * tt), np.sin(w2 * tt),
+                             np.ones_like(tt)])
+    coef = np.linalg.lstsq(basis, yy, rcond=None)[0]
+    amp1, amp2 = math.hypot(*coef[:2]), math.hypot(*coef[2:4])
+    h, _ = closed_loop_frf(lep, None, np.array([w1, w2]))
+    e = np.exp(-1j * np.array([w1, w2]) * tau)
+    left = abs(h[0, 0, 0] + h[0, 0, 2] * e[0]) * a * w1
+    right = abs(h[1, 0, 1] + h[1, 0, 3] * e[1]) * a * w2
+    assert amp1 == pytest.approx(left, rel=2e-3)
+    assert amp2 == pytest.approx(right, rel=2e-3)
+    # And output_psd is the sum of the two tracks' powers.
+    psd = output_psd(h, np.array([w1, w2]), tau, 1.0)[:, 0]
+    assert psd[0] == pytest.approx(left**2 / (a * w1) ** 2 + abs(h[0, 0, 1] + h[0, 0, 3] * e[0])
+                                   ** 2, rel=1e-12)
+
+
+def _zero_controller(names=MEAS_NAMES):
+    return ct.ss(np.zeros((2, 2)), np.zeros((2, len(names))), np.zeros((4, 2)),
+                 np.zeros((4, len(names))), inputs=list(names))
+
+
+def test_zero_controller_gives_exactly_the_passive_car(lep):
+    tab = ride_table({"zero": _zero_controller()}, lep=lep)
+    for rec in tab["controllers"]["zero"].values():
+        for o in ("zdd_s", "thdd", "phdd", *(f"dl_t_{c}" for c in CORNERS),
+                  *(f"dl_s_{c}" for c in CORNERS)):
+            assert rec[o]["rms_ratio"] == 1.0
+            assert rec[o]["psd_db_4Hz"] == 0.0 and rec[o]["band_db_3.5-4.5Hz"] == 0.0
+        assert rec["force_rms_N"] == [0.0] * 4
+
+
+def _simple_controller(k_dl: float, g_f: float, c_sky: float):
+    """F_dem = g_f e_F + k_dl dl_s + skyhook -c/(s + 0.1) on zdd_s (per corner, all the same)."""
+    names = list(MEAS_NAMES)
+    d = np.zeros((4, len(names)))
+    for i, c in enumerate(CORNERS):
+        d[i, names.index(f"e_F_{c}")] = g_f
+        d[i, names.index(f"y_dl_s_{c}")] = k_dl
+    b = np.zeros((1, len(names)))
+    b[0, names.index("y_zdd_s")] = 1.0
+    return ct.ss([[-0.1]], b, -c_sky * np.ones((4, 1)), d, inputs=names)
+
+
+def test_static_stiffness_and_sag_of_a_simple_controller_equal_the_hand_values(lep):
+    k_dl, g_f = 30e3, 0.5
+    ctrl = _simple_controller(k_dl, g_f, c_sky=4000.0)
+    st = static_stiffness(ctrl, lep)
+    hand = k_dl / (1.0 + g_f)  # F = g_f (-F) + k_dl dl_s
+    for mode in ("heave", "pitch", "roll", "warp"):
+        assert st[mode]["controller_N_per_m"] == pytest.approx(hand, rel=1e-12)
+    assert st["heave"]["passive_wheel_rate_N_per_m"] == pytest.approx(
+        np.mean(lep.k_eq_N_per_m), rel=1e-12)
+    # Payload +297 kg at the CoM; a_f = a_r and symmetric tracks: each corner takes 1/4.
+    assert lep.a_f_m == lep.a_r_m
+    load = 0.11 * lep.sprung_mass_kg * G / 4
+    for ctl, extra in ((None, 0.0), (ctrl, hand)):
+        sag = static_sag(ctl, lep)
+        k_axle = np.asarray(lep.k_eq_N_per_m) + extra
+        drop = load / k_axle + load / lep.k_t_N_per_m  # front, rear corner drop
+        assert sag["sag_m"] == pytest.approx(drop.mean(), rel=1e-9)
+        np.testing.assert_allclose(sag["dl_s_m"], np.repeat(load / k_axle, 2), rtol=1e-9)
+    # Accelerations do not act statically: without the skyhook the statics are the same.
+    assert static_sag(_simple_controller(k_dl, g_f, 0.0), lep)["sag_m"] == pytest.approx(
+        static_sag(ctrl, lep)["sag_m"], rel=1e-12)
+
+
+def test_report_builds_the_loop_from_the_controllers_measurement_names(lep):
+    # A subset (no dl_s) in another order equals the full set with the dl_s columns zeroed.
+    mk = load_controller(controller_file_path("hinf")).sys
+    names = list(mk.input_labels)
+    keep = [n for n in names if not n.startswith("y_dl_s")][::-1]
+    cols = [names.index(n) for n in keep]
+    sub = ct.ss(mk.A, np.asarray(mk.B)[:, cols], mk.C, np.asarray(mk.D)[:, cols], inputs=keep)
+    bz, dz = np.asarray(mk.B).copy(), np.asarray(mk.D).copy()
+    drop = [names.index(n) for n in names if n.startswith("y_dl_s")]
+    bz[:, drop] = 0.0
+    dz[:, drop] = 0.0
+    full0 = ct.ss(mk.A, bz, mk.C, dz, inputs=names)
+    w = 2 * np.pi * np.array([0.5, 4.0, 9.0])
+    h_sub, f_sub = closed_loop_frf(lep, sub, w)
+    h_full, f_full = closed_loop_frf(lep, full0, w)
+    np.testing.assert_allclose(h_sub, h_full, rtol=1e-10, atol=1e-14)
+    np.testing.assert_allclose(f_sub, f_full, rtol=1e-10, atol=1e-10)
+    assert static_stiffness(sub, lep)["heave"]["controller_N_per_m"] == 0.0
+    with pytest.raises(ValueError, match="not known"):
+        closed_loop_frf(lep, _zero_controller(["y_wheel_speed"]), w)
+
+
+def test_full_report_of_the_shipped_hinf(lep, tmp_path):
+    mk = load_controller(controller_file_path("hinf")).sys
+    rep = ride_report({"hinf": mk}, lep=lep)
+    assert rep["actuator_lag_hz"] == VehicleParams().actuator.torque_bandwidth_Hz
+    per = rep["controllers"]["hinf"]
+    assert [per[k]["mass_kg"] for k in ("-1", "0", "+1")] == pytest.approx([2403, 2700, 2997])
+    assert rep["road"]["rear_delay_s"] == pytest.approx(3.076 / (100 / 3.6), rel=1e-12)
+    md = ride_markdown(rep)
+    assert "| hinf | 0 (2700) | zdd_s |" in md
