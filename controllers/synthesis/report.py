@@ -40,8 +40,11 @@ def mu_certificates(controllers: dict[str, object], omega: np.ndarray | None = N
     """Robust-performance mu (upper and lower bound) of ``F_l(P_unc, K)`` per controller.
 
     ``controllers`` maps a label to a synthesized ``K`` (11 measurements -> 4 forces,
-    without ``M``, which is inside the plant). Returns ``{label: MuResult}``.
+    without ``M``, which is inside the plant). Returns ``{label: MuResult}``, each on
+    its loop's certificate grid (``omega`` extended to 1e6 rad/s with every
+    closed-loop pole frequency added, ``certificate.certificate_grid``).
     """
+    from pals_mj.controllers.synthesis.certificate import certificate_grid
     from pals_mj.controllers.synthesis.dk import blocks_from_structure
     from pals_mj.controllers.synthesis.hinf import lower_lft, single_threaded_blas
     from pals_mj.controllers.synthesis.mu import default_omega, mu_analysis
@@ -53,7 +56,7 @@ def mu_certificates(controllers: dict[str, object], omega: np.ndarray | None = N
     with single_threaded_blas():
         for label, k in controllers.items():
             n = lower_lft(p, k, st.nmeas, st.ncon)
-            out[label] = mu_analysis(n, blocks, w, method="complex")
+            out[label] = mu_analysis(n, blocks, certificate_grid(n, w)[0], method="complex")
     return out
 
 
