@@ -105,7 +105,8 @@ def bench_pals(n_omega: int, max_iter: int) -> tuple[list[str], dict]:
         f"| reduced loop mixed μ (AB13MD) upper / lower, time | {_fmt(mix_r.peak)} / "
         f"{_fmt(mix_r.lower_peak)}, {t_mix:.2f} s |",
         "",
-        "Reduction candidates tried (order, method, certified peak μ): "
+        "Reduction candidates tried (order, method, worst mu ratio to the allowed envelope "
+        "on the whole axis, <= 1 passes): "
         + ", ".join(f"({o}, {m}, {_fmt(p)})" for o, m, p in info["tried"]),
     ]
     N_dk = lower_lft(Pu, res.K, st.nmeas, st.ncon)
