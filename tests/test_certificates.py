@@ -147,3 +147,33 @@ def test_shipped_controller_is_below_its_certified_peak_on_the_whole_axis(kind):
     # The closed loop from the file equals the synthesized loop the file reports.
     n_cl = lower_lft(P, K, nm, nc)
     assert n_cl.nstates == P.nstates + K.nstates
+
+
+def test_a_file_with_a_subset_of_measurements_gives_the_same_loop(tmp_path):
+    # The plant keeps the measurements the controller names, in its order: dropping
+    # the dl_s inputs equals the full set with those columns zeroed.
+    from pals_mj.controllers.io import ControllerFile, save_controller
+
+    cf = load_controller(controller_file_path("hinf"))
+    mk = cf.sys
+    names = list(mk.input_labels)
+    keep = [n for n in names if not n.startswith("y_dl_s")][::-1]
+    cols = [names.index(n) for n in keep]
+    sub = ct.ss(mk.A, np.asarray(mk.B)[:, cols], mk.C, np.asarray(mk.D)[:, cols],
+                inputs=keep, outputs=list(mk.output_labels))
+    units = [cf.input_units[c] for c in cols]
+    save_controller(tmp_path / "sub.json", ControllerFile("sub", sub, units, cf.output_units,
+                                                          cf.report))
+    P_s, _st, K_s, nm_s, nc = controller_closed_loop(load_controller(tmp_path / "sub.json"))
+    assert nm_s == 7
+    P_f, _st, K_f, nm_f, _ = controller_closed_loop(cf)
+    drop = [names.index(n) for n in names if n.startswith("y_dl_s")]
+    b, d = np.asarray(K_f.B).copy(), np.asarray(K_f.D).copy()
+    b[:, drop] = 0.0
+    d[:, drop] = 0.0
+    K_z = ct.ss(K_f.A, b, K_f.C, d)
+    om = np.array([0.05, 0.5, 5.0, 50.0])
+    h_s = frequency_response(lower_lft(P_s, K_s, nm_s, nc), om)
+    h_z = frequency_response(lower_lft(P_f, K_z, nm_f, nc), om)
+    err = np.linalg.norm(h_s - h_z, 2, axis=(1, 2)) / np.linalg.norm(h_z, 2, axis=(1, 2))
+    assert np.max(err) < 1e-8, err  # round-off of two realizations (88 states, 1e-5..1e3 rad/s)
