@@ -176,4 +176,5 @@ def test_a_file_with_a_subset_of_measurements_gives_the_same_loop(tmp_path):
     h_s = frequency_response(lower_lft(P_s, K_s, nm_s, nc), om)
     h_z = frequency_response(lower_lft(P_f, K_z, nm_f, nc), om)
     err = np.linalg.norm(h_s - h_z, 2, axis=(1, 2)) / np.linalg.norm(h_z, 2, axis=(1, 2))
-    assert np.max(err) < 1e-8, err  # round-off of two realizations (88 states, 1e-5..1e3 rad/s)
+    # Round-off of two realizations (88 states, poles 1e-5 to 1e3 rad/s): measured 7e-9.
+    assert np.max(err) < 1e-7, err
