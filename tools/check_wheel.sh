@@ -25,8 +25,8 @@ for mod in ("pals_mj.controllers", "pals_mj.roads", "pals_mj.assets"):
     assert spec and "site-packages" in spec.origin, (mod, spec and spec.origin)
 for generic in ("controllers", "roads", "assets"):
     assert importlib.util.find_spec(generic) is None, f"top-level {generic!r} is importable"
-from pals_mj.model import asset_path, load_model
-from pals_mj.mjcf import build_mjcf
+from pals_mj.vehicle.model import asset_path, load_model
+from pals_mj.vehicle.mjcf import build_mjcf
 assert asset_path("suv_pals.xml").read_text() == build_mjcf()
 load_model()
 print("wheel: contents and imports ok")

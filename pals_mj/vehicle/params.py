@@ -38,6 +38,8 @@ __all__ = [
     "PAYLOAD_SWEEP_KG",
     "SPRUNG_MASS_NOMINAL_KG",
     "SteeringParams",
+    "PMSMParams",
+    "ACTUATOR_DRIVES",
     "ISO_ROAD_CLASSES",
 ]
 
@@ -45,6 +47,8 @@ G = 9.81  # m/s^2, gravitational acceleration used throughout
 
 #: ISO 8608 road classes.
 ISO_ROAD_CLASSES: tuple[str, ...] = tuple("ABCDEFGH")
+
+ACTUATOR_DRIVES: tuple[str, ...] = ("lag", "pmsm")
 
 SPRUNG_MASS_NOMINAL_KG = 2700.0
 """M_nom (kg), Table I of the paper: the design sprung mass."""
@@ -162,6 +166,51 @@ class TireParams:
 
 
 @dataclass(frozen=True, kw_only=True)
+class PMSMParams:
+    """The PALS motor and its drive, per corner (chosen; docs/actuator.md).
+
+    A surface-mounted PMSM (L_d = L_q) on a 48 V bus, sized so that the peak
+    low-speed-shaft torque of :class:`ActuatorParams` needs :attr:`peak_current_A`
+    through the gearbox: ``T = 1.5 p psi_m G eta i_q``. Zero d-axis current
+    control with PI current loops tuned by pole-zero cancellation to the
+    actuator's torque bandwidth (the paper's 25 Hz torque loop).
+    """
+
+    pole_pairs: int = 4
+    """Pole pairs p (-)."""
+    peak_current_A: float = 60.0
+    """q-axis current amplitude at peak torque (A); sets the flux linkage."""
+    resistance_ohm: float = 0.05
+    """Phase resistance R (ohm)."""
+    inductance_H: float = 2.0e-4
+    """Phase inductance L_d = L_q (H); L/R = 4 ms."""
+    bus_voltage_V: float = 48.0
+    """DC bus (V); the inverter's phase-voltage amplitude limit is V_dc / sqrt(3)."""
+    gearbox_efficiency: float = 0.90
+    """Gearbox efficiency (-), motoring and back-driven (a planetary stage)."""
+    converter_efficiency: float = 0.97
+    """Inverter efficiency (-), both directions."""
+    thermal_time_constant_s: float = 60.0
+    """Time constant of the I^2 t (winding temperature) state (s): above the
+    continuous current squared the current limit folds back to continuous."""
+    regenerative: bool = True
+    """Whether the supply takes power back (False: battery power clipped at 0)."""
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.pole_pairs, int) and 1 <= self.pole_pairs <= 50):
+            raise ParameterError(f"pole_pairs = {self.pole_pairs!r} must be an integer in [1, 50]")
+        check_range("peak_current_A", self.peak_current_A, 0.0, 2000.0, lo_open=True)
+        check_range("resistance_ohm", self.resistance_ohm, 0.0, 10.0, lo_open=True)
+        check_range("inductance_H", self.inductance_H, 0.0, 1.0, lo_open=True)
+        check_range("bus_voltage_V", self.bus_voltage_V, 1.0, 1000.0)
+        check_range("gearbox_efficiency", self.gearbox_efficiency, 0.3, 1.0)
+        check_range("converter_efficiency", self.converter_efficiency, 0.3, 1.0)
+        check_range("thermal_time_constant_s", self.thermal_time_constant_s, 0.1, 3600.0)
+        if not isinstance(self.regenerative, bool):
+            raise ParameterError(f"regenerative = {self.regenerative!r} must be True or False")
+
+
+@dataclass(frozen=True, kw_only=True)
 class ActuatorParams:
     """PALS rotary actuator per corner: PMSM + gearbox on the rocker hinge."""
 
@@ -177,9 +226,18 @@ class ActuatorParams:
     """PMSM rotor inertia (kg m^2), chosen: 0.5 kg cm^2 is typical of a ~2.5 N m
     servo motor (166 N m / 66). Reflected to the rocker as J*G^2 (armature)."""
     torque_bandwidth_Hz: float = 25.0
-    """Closed q-axis current loop as a first-order torque lag (draft of the paper)."""
+    """Closed q-axis current loop as a first-order torque lag (draft of the paper);
+    the PMSM drive's current loops are tuned to it."""
+    drive: str = "lag"
+    """Actuator model: 'lag' (first-order torque lag + clip) or 'pmsm' (d-q drive,
+    voltage and I^2 t limits, battery power; docs/actuator.md)."""
+    motor: PMSMParams = field(default_factory=PMSMParams)
+    """The motor and drive of the 'pmsm' model."""
 
     def __post_init__(self) -> None:
+        if self.drive not in ACTUATOR_DRIVES:
+            raise ParameterError(
+                f"drive = {self.drive!r} must be one of {', '.join(ACTUATOR_DRIVES)}")
         check_range("mass_kg", self.mass_kg, 0.0, 100.0)
         check_range("gear_ratio", self.gear_ratio, 1.0, 500.0)
         check_range("continuous_torque_Nm", self.continuous_torque_Nm, 0.0, 5000.0, lo_open=True)

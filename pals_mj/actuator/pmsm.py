@@ -1,0 +1,221 @@
+"""The PALS drive per corner: PMSM in d-q with zero d-axis current control, gearbox,
+voltage and I^2 t limits, and the battery power it draws (docs/actuator.md).
+
+Per corner, every physics step ``dt`` (the current loop runs ten times in it,
+10 kHz at 1 ms, as real drives do)::
+
+    T* (low-speed shaft)  ->  i_q* = T* / (1.5 p psi G)  clipped to +-I_lim(I^2 t)
+    PI (d and q, with back-EMF/cross-coupling feedforward)  ->  v_dq, |v| <= V_dc/sqrt(3)
+    R-L windings with rotation, exact over each period ->  i_d, i_q
+    T_motor = 1.5 p psi i_q ;  T_shaft = G T_motor eta^s ,  s = tanh(P_m / 1 W)
+    P_elec = 1.5 (v_d i_d + v_q i_q) ;  P_batt = P_elec / eta_c (motoring), P_elec eta_c (regen)
+
+``s`` is +1 when the motor drives the load and -1 when the load back-drives it
+(the gearbox loses in both directions), blended smoothly near zero power so the
+torque does not chatter as the rocker reverses. The PI gains cancel the
+winding pole (``K_p = L w_c``, ``K_i = R w_c``), so the small-signal torque loop
+is the first-order ``w_c / (s + w_c)`` of the paper's draft with
+``w_c = 2 pi torque_bandwidth_Hz``; it departs from it only at the voltage
+limit (high rocker speed) and the current limits. The I^2 t state
+``x' = (i_q^2 - x) / tau`` folds the current limit back from the peak to the
+continuous current while ``x`` exceeds the continuous current squared.
+
+The kernel is compiled (numba) and works on arrays: one call a physics step
+for the four corners.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from pals_mj.vehicle.params import ActuatorParams
+
+__all__ = ["PMSMDrive", "drive_constants"]
+
+# Parameter vector layout of the kernel.
+(_KT, _G, _P, _R, _L, _VMAX, _ETA_G, _ETA_C, _TAU, _IPK, _ICONT, _WC, _REGEN,
+ _PSI) = range(14)
+N_PARAMS = 14
+# State rows per corner.
+_ID, _IQ, _XI_D, _XI_Q, _X2, _VD, _VQ, _TQ, _PB, _PCU = range(10)
+N_STATE = 10
+_P_SMOOTH_W = 1.0
+
+
+def drive_constants(p: ActuatorParams) -> dict[str, float]:
+    """Derived constants: flux linkage, torque constant, current limits, voltage limit."""
+    m = p.motor
+    psi = p.peak_torque_Nm / (1.5 * m.pole_pairs * p.gear_ratio * m.peak_current_A)
+    kt = 1.5 * m.pole_pairs * psi  # N m / A at the motor shaft
+    return {
+        "flux_linkage_Wb": psi,
+        "torque_constant_motor_Nm_per_A": kt,
+        "torque_constant_shaft_Nm_per_A": kt * p.gear_ratio,
+        "peak_current_A": m.peak_current_A,
+        "continuous_current_A": p.continuous_torque_Nm / (kt * p.gear_ratio),
+        "phase_voltage_limit_V": m.bus_voltage_V / math.sqrt(3.0),
+        "current_bandwidth_rad_s": 2.0 * math.pi * p.torque_bandwidth_Hz,
+    }
+
+
+def _param_vector(p: ActuatorParams) -> np.ndarray:
+    c = drive_constants(p)
+    m = p.motor
+    v = np.zeros(N_PARAMS)
+    v[_KT] = c["torque_constant_motor_Nm_per_A"]
+    v[_G] = p.gear_ratio
+    v[_P] = m.pole_pairs
+    v[_R] = m.resistance_ohm
+    v[_L] = m.inductance_H
+    v[_VMAX] = c["phase_voltage_limit_V"]
+    v[_ETA_G] = m.gearbox_efficiency
+    v[_ETA_C] = m.converter_efficiency
+    v[_TAU] = m.thermal_time_constant_s
+    v[_IPK] = c["peak_current_A"]
+    v[_ICONT] = c["continuous_current_A"]
+    v[_WC] = c["current_bandwidth_rad_s"]
+    v[_REGEN] = 1.0 if m.regenerative else 0.0
+    v[_PSI] = c["flux_linkage_Wb"]
+    return v
+
+
+@numba.njit(cache=True)
+def _drive_step(P, S, demand, rocker_rate, dt, n_sub, torque_out):
+    """Advance the four drives by ``dt`` (``n_sub`` current-loop periods); write the
+    delivered shaft torques."""
+    kt, G, pp, R, L = P[_KT], P[_G], P[_P], P[_R], P[_L]
+    vmax, eta_g, eta_c = P[_VMAX], P[_ETA_G], P[_ETA_C]
+    wc, psi = P[_WC], P[_PSI]
+    kp, ki = L * wc, R * wc
+    h = dt / n_sub
+    for i in range(4):
+        w_m = rocker_rate[i] * G  # motor shaft speed (rad/s)
+        w_e = pp * w_m  # electrical speed (rad/s)
+        # windings in complex d-q form: di/dt = -(R/L + j w_e) i + (v - j w_e psi) / L,
+        # exact over each current-loop period for the held voltage
+        lam = complex(R / L, w_e)
+        decay = np.exp(-lam * h)
+        zin = complex(R, w_e * L)
+        ilim = P[_IPK] if S[i, _X2] < P[_ICONT] * P[_ICONT] else P[_ICONT]
+        iq_ref = demand[i] / (kt * G)
+        if iq_ref > ilim:
+            iq_ref = ilim
+        elif iq_ref < -ilim:
+            iq_ref = -ilim
+        p_el = 0.0
+        p_cu = 0.0
+        vd = vq = 0.0
+        for _ in range(n_sub):
+            id_, iq = S[i, _ID], S[i, _IQ]
+            # PI with decoupling feedforward, conditional integration (anti-windup)
+            ed, eq = -id_, iq_ref - iq
+            vd = kp * ed + S[i, _XI_D] - w_e * L * iq
+            vq = kp * eq + S[i, _XI_Q] + w_e * (L * id_ + psi)
+            vn = math.sqrt(vd * vd + vq * vq)
+            if vn > vmax:
+                vd *= vmax / vn
+                vq *= vmax / vn
+            else:
+                S[i, _XI_D] += ki * ed * h
+                S[i, _XI_Q] += ki * eq * h
+            i0 = complex(id_, iq)
+            iss = complex(vd, vq - w_e * psi) / zin
+            i1 = iss + (i0 - iss) * decay
+            idm, iqm = 0.5 * (id_ + i1.real), 0.5 * (iq + i1.imag)
+            p_el += 1.5 * (vd * idm + vq * iqm)
+            p_cu += 1.5 * R * (idm * idm + iqm * iqm)
+            S[i, _ID], S[i, _IQ] = i1.real, i1.imag
+        p_el /= n_sub
+        p_cu /= n_sub
+        iq = S[i, _IQ]
+        t_m = kt * iq
+        s = math.tanh(t_m * w_m / _P_SMOOTH_W)
+        t_shaft = G * t_m * eta_g**s
+        if p_el >= 0.0:
+            pb = p_el / eta_c
+        else:
+            pb = p_el * eta_c
+            if P[_REGEN] == 0.0:
+                pb = 0.0
+        S[i, _X2] += (iq * iq - S[i, _X2]) * (1.0 - math.exp(-dt / P[_TAU]))
+        S[i, _VD], S[i, _VQ] = vd, vq
+        S[i, _TQ], S[i, _PB], S[i, _PCU] = t_shaft, pb, p_cu
+        torque_out[i] = t_shaft
+
+
+class PMSMDrive:
+    """Four PMSM drives: ``set_demand`` then ``step(rocker_rate)`` each physics step.
+
+    Same calls as :class:`~pals_mj.actuator.lag.RockerActuators` plus the rocker
+    angular velocities (rad/s) that ``step`` needs for the back-EMF.
+
+    Attributes
+    ----------
+    torque : ndarray (4,)
+        Delivered low-speed-shaft torques (N m).
+    battery_power_W : ndarray (4,)
+        DC power drawn from the battery per corner (W; negative: regenerated).
+    copper_loss_W : ndarray (4,)
+        Winding losses (W).
+    i_d, i_q, v_d, v_q : ndarray (4,)
+        Currents (A) and voltages (V), amplitude-invariant d-q.
+    """
+
+    CURRENT_LOOP_SUBSTEPS = 10
+    """Current-loop periods per physics step (10 kHz at 1 ms, as drives run)."""
+
+    def __init__(self, params: ActuatorParams, dt: float):
+        self.p = params
+        self.dt = float(dt)
+        self.P = _param_vector(params)
+        self.S = np.zeros((4, N_STATE))
+        self.demand = np.zeros(4)
+        self.torque = np.zeros(4)
+        self.constants = drive_constants(params)
+
+    def reset(self) -> None:
+        self.S[:] = 0.0
+        self.demand[:] = 0.0
+        self.torque[:] = 0.0
+
+    def set_demand(self, demand) -> None:
+        lim = self.p.peak_torque_Nm
+        self.demand[:] = np.clip(np.asarray(demand, dtype=float), -lim, lim)
+
+    def step(self, rocker_rate) -> np.ndarray:
+        """Advance one physics step; return the delivered torques (N m)."""
+        _drive_step(self.P, self.S, self.demand, np.asarray(rocker_rate, dtype=float),
+                    self.dt, self.CURRENT_LOOP_SUBSTEPS, self.torque)
+        return self.torque
+
+    @property
+    def battery_power_W(self) -> np.ndarray:
+        return self.S[:, _PB]
+
+    @property
+    def copper_loss_W(self) -> np.ndarray:
+        return self.S[:, _PCU]
+
+    @property
+    def i_d(self) -> np.ndarray:
+        return self.S[:, _ID]
+
+    @property
+    def i_q(self) -> np.ndarray:
+        return self.S[:, _IQ]
+
+    @property
+    def v_d(self) -> np.ndarray:
+        return self.S[:, _VD]
+
+    @property
+    def v_q(self) -> np.ndarray:
+        return self.S[:, _VQ]
+
+    @property
+    def i2t_state_A2(self) -> np.ndarray:
+        """The filtered i_q^2 of the I^2 t limit (A^2)."""
+        return self.S[:, _X2]

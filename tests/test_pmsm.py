@@ -1,0 +1,112 @@
+"""The PMSM drive against its own physics: the torque loop is the paper's 25 Hz lag in
+the small, power balances, the voltage and I^2 t limits act where the analysis says."""
+
+import math
+
+import numpy as np
+import pytest
+
+from pals_mj.actuator.lag import RockerActuators
+from pals_mj.actuator.pmsm import PMSMDrive, drive_constants
+from pals_mj.vehicle.params import ActuatorParams, ParameterError, PMSMParams
+
+DT = 1e-3
+
+
+def _run(drive, demand, rate, n):
+    tq = np.zeros((n, 4))
+    for k in range(n):
+        drive.set_demand(demand)
+        tq[k] = drive.step(rate)
+    return tq
+
+
+def test_torque_step_is_the_25_hz_lag_in_the_small():
+    p = ActuatorParams()
+    d = PMSMDrive(p, DT)
+    n = 200
+    tq = _run(d, [100.0, -50.0, 20.0, 0.0], np.zeros(4), n)
+    wc = 2 * math.pi * p.torque_bandwidth_Hz
+    t90 = math.log(10.0) / wc  # 14.7 ms
+    k90 = int(np.argmax(tq[:, 0] >= 90.0))
+    assert (k90 + 1) * DT <= t90 + 2 * DT
+    assert tq[-1] == pytest.approx([100.0, -50.0, 20.0, 0.0], abs=1e-6)
+    lag = RockerActuators(p, DT)
+    ref = np.array([list(lag.step()) for _ in range(n) if not lag.set_demand([100, 0, 0, 0])])
+    # same first-order response within 3 % of the step at every instant
+    assert np.max(np.abs(tq[:, 0] - ref[:, 0])) < 3.0
+
+
+def test_electrical_power_balances_at_constant_speed():
+    """P_elec = copper loss + T_motor * w_motor in steady state (magnetic energy constant)."""
+    p = ActuatorParams()
+    c = drive_constants(p)
+    d = PMSMDrive(p, DT)
+    rate = np.array([2.0, -2.0, 0.5, 0.0])  # rocker rad/s
+    _run(d, [150.0, 150.0, -80.0, 50.0], rate, 400)
+    p_el = 1.5 * (d.v_d * d.i_d + d.v_q * d.i_q)
+    p_mech = c["torque_constant_motor_Nm_per_A"] * d.i_q * rate * p.gear_ratio
+    np.testing.assert_allclose(p_el, d.copper_loss_W + p_mech, rtol=1e-6, atol=1e-6)
+    m = p.motor
+    # battery: motoring through the converter loss, regenerating net of it
+    expect = np.where(p_el >= 0, p_el / m.converter_efficiency, p_el * m.converter_efficiency)
+    np.testing.assert_allclose(d.battery_power_W, expect, rtol=1e-9)
+    # gearbox: motoring loses eta, back-driven the load sees 1/eta
+    t_m = c["torque_constant_motor_Nm_per_A"] * d.i_q
+    assert d.torque[0] == pytest.approx(p.gear_ratio * t_m[0] * m.gearbox_efficiency, rel=1e-6)
+    assert d.torque[1] == pytest.approx(p.gear_ratio * t_m[1] / m.gearbox_efficiency, rel=1e-6)
+    assert d.torque[3] == pytest.approx(p.gear_ratio * t_m[3], rel=1e-9)  # at rest
+
+
+def test_non_regenerative_supply_never_takes_power_back():
+    """A constant torque against a 2 Hz rocker motion motors half a cycle, regenerates
+    the other half."""
+    def battery_power(params):
+        d = PMSMDrive(params, DT)
+        pb = np.zeros((3000, 4))
+        for k in range(3000):
+            rate = 3.0 * math.sin(2 * math.pi * 2 * k * DT) * np.ones(4)
+            d.set_demand([150.0] * 4)
+            d.step(rate)
+            pb[k] = d.battery_power_W
+        return pb[500:]
+
+    pb = battery_power(ActuatorParams(motor=PMSMParams(regenerative=False)))
+    assert pb.min() == 0.0 and pb.max() > 100.0
+    pb = battery_power(ActuatorParams())
+    assert pb.min() < -100.0 and pb.max() > 100.0
+
+
+def test_voltage_limit_caps_motoring_torque_at_speed():
+    p = ActuatorParams()
+    c = drive_constants(p)
+    # rocker speed at which the back-EMF amplitude equals the inverter limit
+    w_rocker = c["phase_voltage_limit_V"] / (p.motor.pole_pairs * c["flux_linkage_Wb"]
+                                             * p.gear_ratio)
+    d = PMSMDrive(p, DT)
+    rate = np.array([0.3, 0.9, 1.1, 1.5]) * w_rocker
+    _run(d, [200.0] * 4, rate, 500)
+    vmag = np.hypot(d.v_d, d.v_q)
+    assert np.all(vmag <= c["phase_voltage_limit_V"] * (1 + 1e-9))
+    assert d.torque[0] == pytest.approx(200 * p.motor.gearbox_efficiency, rel=0.01)
+    assert d.torque[2] < 0.2 * 200 and d.torque[3] <= 0.0  # no motoring torque left
+
+
+def test_i2t_folds_the_limit_back_to_continuous_torque_on_time():
+    p = ActuatorParams()
+    c = drive_constants(p)
+    d = PMSMDrive(p, DT)
+    ip, ic, tau = c["peak_current_A"], c["continuous_current_A"], p.motor.thermal_time_constant_s
+    t_fold = -tau * math.log(1.0 - (ic / ip) ** 2)  # x(t) = ip^2 (1 - e^{-t/tau}) = ic^2
+    n = int(round((t_fold + 2.0) / DT))
+    tq = _run(d, [p.peak_torque_Nm] * 4, np.zeros(4), n)
+    k = 200 + int(np.argmax(tq[200:, 0] < 0.5 * (p.peak_torque_Nm + p.continuous_torque_Nm)))
+    assert k * DT == pytest.approx(t_fold, abs=0.05)
+    assert tq[-1, 0] == pytest.approx(p.continuous_torque_Nm, rel=1e-3)
+
+
+def test_parameters_are_validated():
+    with pytest.raises(ParameterError, match="bus_voltage_V"):
+        PMSMParams(bus_voltage_V=0.0)
+    with pytest.raises(ParameterError, match="drive = 'magic'"):
+        ActuatorParams(drive="magic")
