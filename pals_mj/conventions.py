@@ -59,6 +59,7 @@ SCALAR_SIGNALS: tuple[str, ...] = (
 CORNER_SIGNALS: tuple[str, ...] = (
     "susp_defl", "tire_defl", "tire_load", "tire_fx", "tire_fy", "rocker_angle",
     "torque_demand", "rocker_torque", "damper_force", "strut_vel", "road_height", "beta",
+    "battery_power",
 )
 
 

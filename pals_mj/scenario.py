@@ -15,6 +15,7 @@ from pals_mj.interface import Controller
 from pals_mj.sim.config import SimConfig
 from pals_mj.sim.log import RunResult
 from pals_mj.vehicle.params import (
+    ACTUATOR_DRIVES,
     ISO_ROAD_CLASSES,
     SPRUNG_MASS_NOMINAL_KG,
     ParameterError,
@@ -50,6 +51,8 @@ class Scenario:
     """Left/right tracks of the ISO road: 'exponential' (coherent at long wavelengths,
     ``C(n) = exp(-2 n B)`` with B the mean track; docs/roads.md) or 'independent'."""
     controller: str = "passive"
+    actuator: str = "lag"
+    """Actuator model: 'lag' (25 Hz torque lag) or 'pmsm' (d-q drive, battery power)."""
     physics_dt_s: float = 0.001
     control_dt_s: float = 0.001
     road_dx_m: float = 0.05
@@ -58,6 +61,9 @@ class Scenario:
     def __post_init__(self) -> None:
         if self.road not in ROAD_KINDS:
             raise ParameterError(f"road = {self.road!r} must be one of {', '.join(ROAD_KINDS)}")
+        if self.actuator not in ACTUATOR_DRIVES:
+            raise ParameterError(f"actuator = {self.actuator!r} must be one of "
+                                 f"{', '.join(ACTUATOR_DRIVES)}")
         if self.road_coherence not in ROAD_COHERENCE:
             raise ParameterError(f"road_coherence = {self.road_coherence!r} must be one of "
                                  f"{', '.join(ROAD_COHERENCE)}")
@@ -80,7 +86,11 @@ class Scenario:
         VehicleParams().with_payload(self.sprung_mass_kg)  # validates the payload range
 
     def vehicle(self, base: VehicleParams | None = None) -> VehicleParams:
-        return (base or VehicleParams()).with_payload(self.sprung_mass_kg)
+        vp = (base or VehicleParams()).with_payload(self.sprung_mass_kg)
+        if vp.actuator.drive != self.actuator:
+            vp = dataclasses.replace(
+                vp, actuator=dataclasses.replace(vp.actuator, drive=self.actuator))
+        return vp
 
     def sim_config(self, **overrides) -> SimConfig:
         kw = dict(

@@ -110,3 +110,36 @@ def test_parameters_are_validated():
         PMSMParams(bus_voltage_V=0.0)
     with pytest.raises(ParameterError, match="drive = 'magic'"):
         ActuatorParams(drive="magic")
+
+
+@pytest.fixture(scope="module")
+def bump_runs():
+    from pals_mj.scenario import Scenario, run_scenario
+
+    sc = Scenario(road="bump", speed_kmh=20.0, duration_s=4.0)
+    return {(c, a): run_scenario(sc.replace(controller=c, actuator=a))
+            for c in ("passive", "hinf") for a in ("lag", "pmsm")}
+
+
+def test_in_the_car_zero_demand_is_the_passive_car(bump_runs):
+    a, b = bump_runs["passive", "lag"], bump_runs["passive", "pmsm"]
+    for k in ("heave_acc", "tire_defl", "rocker_torque", "susp_defl"):
+        np.testing.assert_array_equal(a[k], b[k])
+    assert np.all(np.isnan(a["battery_power"])) and np.all(b["battery_power"] == 0.0)
+
+
+def test_in_the_car_battery_energy_covers_the_rocker_work_plus_losses(bump_runs):
+    r = bump_runs["hinf", "pmsm"]
+    t = r["t"]
+    dt = float(t[1] - t[0])
+    w = np.gradient(r["rocker_angle"], dt, axis=0)  # rocker rad/s
+    p_mech = np.sum(r["rocker_torque"] * w, axis=1)
+    p_batt = np.sum(r["battery_power"], axis=1)
+    e_batt, e_mech = p_batt.sum() * dt, p_mech.sum() * dt
+    throughput = np.abs(p_mech).sum() * dt
+    losses = e_batt - e_mech
+    assert throughput > 20.0  # J: the controller really works on the bump
+    assert 0.0 < losses < 0.6 * throughput, (e_batt, e_mech, throughput)
+    # the drive follows the lag's torque within the gearbox efficiency band
+    lag = bump_runs["hinf", "lag"]
+    assert np.ptp(r["heave_acc"]) == pytest.approx(np.ptp(lag["heave_acc"]), rel=0.05)

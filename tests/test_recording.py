@@ -89,8 +89,15 @@ def test_expected_entities_present(run, chunks):
                      geom_entity(f"{c}_upright", f"{c}_steer_arm"),
                      geom_entity(f"{c}_rocker", f"{c}_rocker")}
         expected |= {tendon_entity(f"{c}_{t}") for t in ("spring", "pushrod", "tierod")}
-    expected |= {signal_entity(k) for k in SCALAR_SIGNALS + CORNER_SIGNALS}
+    result = run[0]
+    produced = [k for k in SCALAR_SIGNALS + CORNER_SIGNALS
+                if not np.all(np.isnan(result.signals[k]))]
+    expected |= {signal_entity(k) for k in produced}
     assert expected <= entities, sorted(expected - entities)
+    # a signal the run's models do not produce (all NaN, e.g. battery power with the
+    # lag actuator) is left out rather than drawn as an empty plot
+    for k in set(SCALAR_SIGNALS + CORNER_SIGNALS) - set(produced):
+        assert signal_entity(k) not in entities
     # Every non-world geom of the model is drawn.
     n_shapes = sum(1 for e in static if e.startswith("/world/car/") and e.count("/") == 4
                    and not e.startswith("/world/car/tendons/"))
@@ -119,6 +126,9 @@ def test_scalar_signal_values_equal_simulation(run, chunks, name):
 def test_corner_signal_values_equal_simulation(run, chunks, name):
     result, _, _ = run
     temporal, static, _ = chunks
+    if np.all(np.isnan(result.signals[name])):
+        assert signal_entity(name) not in temporal
+        return
     t_ns, vals = _column(temporal[signal_entity(name)], "Scalars:scalars")
     assert len(vals) == len(result.signals["t"])
     np.testing.assert_array_equal(np.array(vals), result.signals[name])

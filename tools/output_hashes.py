@@ -4,7 +4,10 @@ A refactoring that must not change behaviour keeps every hash; record them in
 docs/structure.md before and after. The hash is SHA-256 over each signal's
 name, dtype, shape and raw bytes, in sorted name order.
 
-    .venv/bin/python tools/output_hashes.py [--json FILE]
+    .venv/bin/python tools/output_hashes.py [--json FILE] [--exclude SIGNAL ...]
+
+``--exclude`` leaves signals out of the hash: a change that only *adds* a
+signal keeps the hashes of the others (check it with ``--exclude NEW``).
 """
 
 from __future__ import annotations
@@ -57,10 +60,13 @@ def run(name: str, kw: dict) -> dict[str, np.ndarray]:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", help="also write the hashes to this file")
+    ap.add_argument("--exclude", nargs="*", default=[], metavar="SIGNAL",
+                    help="signals left out of the hash (e.g. ones a change added)")
     args = ap.parse_args(argv)
     out = {}
     for name, kw in SCENARIOS.items():
-        out[name] = signals_hash(run(name, kw))
+        sig = {k: v for k, v in run(name, kw).items() if k not in set(args.exclude)}
+        out[name] = signals_hash(sig)
         print(f"{name:18s} {out[name]}", flush=True)
     if args.json:
         with open(args.json, "w") as f:

@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from pals_mj.vehicle.params import ActuatorParams
 
 __all__ = ["RockerActuators"]
@@ -24,6 +26,10 @@ class RockerActuators:
         self.alpha = 1.0 - math.exp(-2.0 * math.pi * params.torque_bandwidth_Hz * dt)
         self.torque = [0.0] * 4
         self.demand = [0.0] * 4
+
+    battery_power_W = np.full(4, np.nan)
+    """Not modelled by the lag (NaN): the 'pmsm' drive gives the battery power."""
+    needs_rocker_rate = False
 
     def reset(self) -> None:
         self.torque = [0.0] * 4

@@ -164,6 +164,7 @@ class PMSMDrive:
         Currents (A) and voltages (V), amplitude-invariant d-q.
     """
 
+    needs_rocker_rate = True
     CURRENT_LOOP_SUBSTEPS = 10
     """Current-loop periods per physics step (10 kHz at 1 ms, as drives run)."""
 

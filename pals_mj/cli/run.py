@@ -67,6 +67,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--bump-length", type=float, default=None,
                    help="bump length in m (default 2; bump road only)")
     p.add_argument("--controller", default="passive", help="controller name (default passive)")
+    p.add_argument("--actuator", default="lag", choices=("lag", "pmsm"),
+                   help="actuator model: lag (25 Hz torque lag, default) or pmsm (d-q drive "
+                   "with voltage/I2t limits and battery power)")
     p.add_argument("--out", default=None,
                    help=f"output folder (default {RUNS_DIR}/<scenario>, replaced when rerun)")
     p.add_argument("--force", action="store_true",
@@ -118,6 +121,7 @@ def _scenario(args: argparse.Namespace):
         sprung_mass_kg=args.sprung_mass,
         duration_s=args.duration if args.duration is not None else (5.0 if bump else 10.0),
         controller=args.controller,
+        actuator=args.actuator,
     )
     for field, value in (("road_class", args.road_class), ("seed", args.seed),
                          ("bump_height_m", args.bump_height),

@@ -16,7 +16,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from pals_mj.actuator.lag import RockerActuators
+from pals_mj.actuator import make_actuator
 from pals_mj.conventions import COLUMNS, N_COLUMNS
 from pals_mj.drivers.straight import StraightLineDriver
 from pals_mj.interface import Controller, Driver, Measurements
@@ -87,12 +87,13 @@ class Simulation:
         self.data = mujoco.MjData(self.model)
         m = self.model
         self.forces = ForceElements(m, self.vp, self.road, self.cfg.forces)
-        self.actuators = RockerActuators(self.vp.actuator, self.cfg.physics_dt_s)
+        self.actuators = make_actuator(self.vp.actuator, self.cfg.physics_dt_s)
         self.chassis = m.body(names.CHASSIS).id
         self.wheel = [m.body(n).id for n in names.WHEEL_BODIES]
         self.rocker_qadr = [int(m.joint(n).qposadr[0]) for n in names.ROCKER_JOINTS]
         self.wheel_dofadr = [int(m.joint(n).dofadr[0]) for n in names.WHEEL_JOINTS]
         self.rocker_act = [m.actuator(n).id for n in names.ROCKER_MOTORS]
+        self._rocker_dof = np.array([int(m.joint(n).dofadr[0]) for n in names.ROCKER_JOINTS])
         self.steer_act = m.actuator(names.STEERING).id
         self.guard = DivergenceGuard(m, self.chassis, self.wheel_dofadr, self.cfg.max_velocity,
                                      lambda: self.forces.normal_force,
@@ -149,7 +150,10 @@ class Simulation:
         m, d = self.model, self.data
         mujoco.mj_step1(m, d)
         self.forces.apply(d, self.cfg.physics_dt_s)
-        tq = self.actuators.step()
+        if self.actuators.needs_rocker_rate:
+            tq = self.actuators.step(d.qvel[self._rocker_dof])
+        else:
+            tq = self.actuators.step()
         for i in range(4):
             d.ctrl[self.rocker_act[i]] = tq[i]
         mujoco.mj_step2(m, d)
@@ -164,7 +168,7 @@ class Simulation:
             self._rocker_qadr_arr, self._strut_idx, self._beta_s, self._beta_tab,
             self.forces.out, np.asarray(self.actuators.torque),
             self._demand if demand is None else demand, self.forces.drive_torque_Nm,
-            self._z0, self._row,
+            self._z0, self.actuators.battery_power_W, self._row,
         )
         return self._row
 

@@ -43,12 +43,13 @@ _DEFL, _TDEFL, _LOAD, _FX, _FY = (_C["susp_defl"], _C["tire_defl"], _C["tire_loa
 _RANG, _DEM, _TQ, _DAMP, _SVEL, _ROAD, _BETA = (
     _C["rocker_angle"], _C["torque_demand"], _C["rocker_torque"], _C["damper_force"],
     _C["strut_vel"], _C["road_height"], _C["beta"])
+_BATT = _C["battery_power"]
 
 
 @numba.njit(cache=True)
 def sense(qpos, qvel, qacc, xpos, xmat, sensordata, efc_pos, ne, chassis, wheels, design_z,
           tire_static, rocker_qadr, strut_idx, beta_s, beta_tab, forces_out, torque, demand,
-          drive_torque, z0, row):
+          drive_torque, z0, battery_power, row):
     """Fill ``row`` (N_COLUMNS) from the MuJoCo state and the force elements' outputs.
 
     Accelerations are MuJoCo's ``qacc`` of the last step (one physics step old).
@@ -88,5 +89,6 @@ def sense(qpos, qvel, qacc, xpos, xmat, sensordata, efc_pos, ne, chassis, wheels
         row[_RANG + i] = qpos[rocker_qadr[i]]
         row[_DEM + i] = demand[i]
         row[_TQ + i] = torque[i]
+        row[_BATT + i] = battery_power[i]
         row[_SVEL + i] = sensordata[strut_idx[i]]
         row[_BETA + i] = np.interp(defl, beta_s, beta_tab[0 if i < 2 else 1])

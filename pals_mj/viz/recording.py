@@ -266,6 +266,8 @@ def _plot_signals(signals: Mapping[str, np.ndarray]) -> list[str]:
             continue
         if not np.issubdtype(a.dtype, np.number):
             continue
+        if a.size and np.all(np.isnan(a)):  # a signal the run's models do not produce
+            continue
         out.append(k)
     return out
 
