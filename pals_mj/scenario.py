@@ -14,6 +14,7 @@ from pathlib import Path
 from pals_mj.interface import Controller
 from pals_mj.sim.config import SimConfig
 from pals_mj.sim.log import RunResult
+from pals_mj.sim.sensors import SensorSpec
 from pals_mj.vehicle.params import (
     ACTUATOR_DRIVES,
     ISO_ROAD_CLASSES,
@@ -53,6 +54,8 @@ class Scenario:
     controller: str = "passive"
     actuator: str = "lag"
     """Actuator model: 'lag' (25 Hz torque lag) or 'pmsm' (d-q drive, battery power)."""
+    sensors: SensorSpec = dataclasses.field(default_factory=SensorSpec)
+    """Noise and delay of what the controller measures (docs/interface.md)."""
     physics_dt_s: float = 0.001
     control_dt_s: float = 0.001
     road_dx_m: float = 0.05
@@ -94,6 +97,7 @@ class Scenario:
 
     def sim_config(self, **overrides) -> SimConfig:
         kw = dict(
+            sensors=self.sensors,
             duration_s=self.duration_s,
             speed_kmh=self.speed_kmh,
             physics_dt_s=self.physics_dt_s,

@@ -70,6 +70,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--actuator", default="lag", choices=("lag", "pmsm"),
                    help="actuator model: lag (25 Hz torque lag, default) or pmsm (d-q drive "
                    "with voltage/I2t limits and battery power)")
+    p.add_argument("--sensor-noise", default=None, metavar="FIELD=STD[,...]",
+                   help="white noise on what the controller measures, per Measurements field "
+                   "in its unit, e.g. heave_acc=0.05,susp_defl=1e-4")
+    p.add_argument("--sensor-delay", default=None, metavar="FIELD=SECONDS[,...]",
+                   help="pure delay per measurement, e.g. heave_acc=0.002")
+    p.add_argument("--sensor-seed", type=int, default=0, help="seed of the sensor noise")
     p.add_argument("--out", default=None,
                    help=f"output folder (default {RUNS_DIR}/<scenario>, replaced when rerun)")
     p.add_argument("--force", action="store_true",
@@ -102,6 +108,38 @@ def _user_words(msg: str, typed: dict[str, str]) -> str:
     return msg
 
 
+def _pairs(flag: str, text: str | None) -> dict[str, float]:
+    """``a=1,b=2`` -> {'a': 1.0, 'b': 2.0}; errors name the flag."""
+    out: dict[str, float] = {}
+    for item in (text or "").split(","):
+        if not item.strip():
+            continue
+        key, sep, val = item.partition("=")
+        try:
+            if not sep:
+                raise ValueError
+            out[key.strip()] = float(val)
+        except ValueError:
+            raise ParameterError(f"{flag} {item!r} must read FIELD=NUMBER") from None
+    return out
+
+
+def _sensors(args: argparse.Namespace):
+    from pals_mj.sim.sensors import SensorSpec
+
+    try:
+        return SensorSpec(noise_std=_pairs("--sensor-noise", args.sensor_noise),
+                          delay_s=_pairs("--sensor-delay", args.sensor_delay),
+                          seed=args.sensor_seed)
+    except ParameterError as e:
+        msg = str(e)
+        for field, flag in (("noise_std", "--sensor-noise"), ("delay_s", "--sensor-delay"),
+                            ("seed", "--sensor-seed")):
+            if msg.startswith(field):
+                msg = flag + " " + msg[len(field):].lstrip(" =")
+        raise ParameterError(msg) from None
+
+
 def _scenario(args: argparse.Namespace):
     from pals_mj.scenario import Scenario
 
@@ -122,6 +160,7 @@ def _scenario(args: argparse.Namespace):
         duration_s=args.duration if args.duration is not None else (5.0 if bump else 10.0),
         controller=args.controller,
         actuator=args.actuator,
+        sensors=_sensors(args),
     )
     for field, value in (("road_class", args.road_class), ("seed", args.seed),
                          ("bump_height_m", args.bump_height),

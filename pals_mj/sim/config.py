@@ -6,6 +6,7 @@ from dataclasses import dataclass, field
 
 from pals_mj.drivers.straight import DriverParams
 from pals_mj.physics.forces import ForceOptions
+from pals_mj.sim.sensors import SensorSpec
 from pals_mj.vehicle.params import ParameterError, check_range
 
 __all__ = ["SimConfig"]
@@ -33,6 +34,8 @@ class SimConfig:
     """Divergence/warning check period (s); a run stops within this of blowing up."""
     max_velocity: float = 500.0
     """Divergence bound on |qvel| (m/s or rad/s; wheel spin excluded)."""
+    sensors: SensorSpec = field(default_factory=SensorSpec)
+    """Noise and delay of what the controller measures (none by default)."""
     max_loop_gap_m: float = 1e-4
     """Bound on the loop-closure gap (m): beyond it the linkage is no longer the
     model's (a road too rough for the speed, docs/roads.md) and the run stops."""
@@ -60,6 +63,8 @@ class SimConfig:
                 raise ParameterError(f"{n} = {a} must be an integer multiple of {b}")
         if not isinstance(self.driver, DriverParams):
             raise ParameterError(f"driver = {self.driver!r} must be a DriverParams")
+        if not isinstance(self.sensors, SensorSpec):
+            raise ParameterError(f"sensors = {self.sensors!r} must be a SensorSpec")
         if not isinstance(self.forces, ForceOptions):
             raise ParameterError(f"forces = {self.forces!r} must be a ForceOptions")
 

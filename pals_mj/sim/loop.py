@@ -27,6 +27,7 @@ from pals_mj.sim.guard import ControllerOutputError, DivergenceGuard, Simulation
 from pals_mj.sim.launch import settle_and_launch
 from pals_mj.sim.log import RunLog, RunResult, run_meta
 from pals_mj.sim.sensing import CORNER_SIGNALS, SCALAR_SIGNALS, sense
+from pals_mj.sim.sensors import SensorChannel
 from pals_mj.vehicle import names
 from pals_mj.vehicle.kinematics import beta_table
 from pals_mj.vehicle.model import load_model
@@ -120,6 +121,8 @@ class Simulation:
         self._z0 = 0.0
         # beta maps from the planar kinematics (the MJCF shares its hardpoints).
         self._beta_s, self._beta_tab = beta_table(self.vp)
+        self.sensors = (SensorChannel(self.cfg.sensors, self.cfg.control_dt_s)
+                        if self.cfg.sensors.active else None)
         self.t = 0.0
 
     # ------------------------------------------------------------------ setup
@@ -141,6 +144,8 @@ class Simulation:
         self.forces.reset()
         mujoco.mj_forward(m, d)
         self.driver.reset()
+        if self.sensors is not None:
+            self.sensors.reset()
         self.t = 0.0
         reset = getattr(self.controller, "reset", None)
         if reset is not None:
@@ -251,7 +256,7 @@ class Simulation:
                 log.append(self.t, self._row, d.qpos)
             if k == n_ctrl:
                 break
-            out = self.controller.step(meas)
+            out = self.controller.step(meas if self.sensors is None else self.sensors(meas))
             try:
                 demand = np.asarray(out, dtype=float)
             except (TypeError, ValueError) as e:
