@@ -9,7 +9,8 @@ name           controller
 ``mu``         PALS-mu: ``M K`` from ``mu.json``
 ``pid-hinf``   PALS-PID-H-inf: gains ``"pid-hinf"`` + the H-inf controller
 ``pid-mu``     PALS-PID-mu: gains ``"pid-mu"`` + the mu controller
-``mod:Class``  ``Class(**kwargs)`` imported from module ``mod`` (a user's own)
+``mod:Class``  ``Class(**kwargs)`` from module ``mod`` or file ``path.py`` (a user's own)
+``FILE.json``  a controller file written by ``pals synth`` (an LTI controller)
 =============  ============================================================
 
 Controller files are looked up in ``controller_dir`` if given, else in the
@@ -19,6 +20,7 @@ package data of :mod:`pals_mj.assets` (written by ``pals synth``).
 from __future__ import annotations
 
 import importlib
+import importlib.util
 from collections.abc import Callable
 from importlib import resources
 from pathlib import Path
@@ -53,8 +55,30 @@ def _robust(kind: str, name: str, controller_dir, torque_limit_Nm: float) -> LTI
             f"controller file {p} not found: run `pals synth --kind {kind}` "
             f"(and pass its folder as controller_dir)"
         )
-    cf = load_controller(p)
+    try:
+        cf = load_controller(p)
+    except (ValueError, KeyError, TypeError) as e:
+        raise ValueError(f"controller file {p}: {e}") from e
     return LTIController(cf.sys, name=name, torque_limit_Nm=torque_limit_Nm)
+
+
+def _import_user_module(name: str, mod_name: str):
+    """``package.module`` from the path, or ``path/to/file.py`` from the file."""
+    if mod_name.endswith(".py"):
+        path = Path(mod_name)
+        if not path.is_file():
+            raise ValueError(f"name = {name!r}: file {path} not found")
+        spec = importlib.util.spec_from_file_location(f"pals_user_{path.stem}", path)
+        mod = importlib.util.module_from_spec(spec)
+        try:
+            spec.loader.exec_module(mod)
+        except Exception as e:
+            raise ValueError(f"name = {name!r}: importing {path} failed ({e})") from e
+        return mod
+    try:
+        return importlib.import_module(mod_name)
+    except ImportError as e:
+        raise ValueError(f"name = {name!r}: cannot import module {mod_name!r} ({e})") from e
 
 
 def make_controller(
@@ -103,12 +127,20 @@ def make_controller(
         if kwargs:
             raise TypeError(f"built-in controller {name!r} takes no extra arguments: {kwargs}")
         return factories[name]()
-    if ":" in name:
-        mod_name, _, cls_name = name.partition(":")
+    if name.endswith(".json"):
+        if kwargs:
+            raise TypeError(f"a controller file takes no extra arguments: {kwargs}")
+        p = Path(name)
+        if not p.is_file():
+            raise FileNotFoundError(f"controller file {p} not found")
         try:
-            mod = importlib.import_module(mod_name)
-        except ImportError as e:
-            raise ValueError(f"name = {name!r}: cannot import module {mod_name!r} ({e})") from e
+            cf = load_controller(p)
+        except (ValueError, KeyError, TypeError) as e:
+            raise ValueError(f"controller file {p}: {e}") from e
+        return LTIController(cf.sys, name=p.stem, torque_limit_Nm=torque_limit_Nm)
+    if ":" in name:
+        mod_name, _, cls_name = name.rpartition(":")
+        mod = _import_user_module(name, mod_name)
         cls = getattr(mod, cls_name, None)
         if cls is None:
             raise ValueError(f"name = {name!r}: module {mod_name!r} has no {cls_name!r}")

@@ -66,7 +66,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="bump height in m (default 0.05; bump road only)")
     p.add_argument("--bump-length", type=float, default=None,
                    help="bump length in m (default 2; bump road only)")
-    p.add_argument("--controller", default="passive", help="controller name (default passive)")
+    p.add_argument("--controller", default="passive",
+                   help="passive | pid | hinf | mu | pid-hinf | pid-mu (built in), a controller "
+                   "file FILE.json from `pals synth`, or a user's own as module:Class or "
+                   "path/file.py:Class (default passive)")
+    p.add_argument("--controller-dir", default=None, metavar="DIR",
+                   help="folder with hinf.json / mu.json (what `pals synth --out-dir` writes) "
+                   "for the robust schemes; default the shipped controllers")
     p.add_argument("--actuator", default="lag", choices=("lag", "pmsm"),
                    help="actuator model: lag (25 Hz torque lag, default) or pmsm (d-q drive "
                    "with voltage/I2t limits and battery power)")
@@ -194,7 +200,7 @@ def main(args: argparse.Namespace) -> int:
     except (ParameterError, ValueError) as e:
         return fail(_user_words(str(e), typed))
     try:
-        controller = make_controller(sc.controller)
+        controller = make_controller(sc.controller, controller_dir=args.controller_dir)
     except (ParameterError, ValueError, FileNotFoundError, TypeError) as e:
         return fail(f"--controller {sc.controller}: {e}")
     explicit_out = args.out is not None
