@@ -26,6 +26,7 @@ def test_torque_step_is_the_25_hz_lag_in_the_small():
     d = PMSMDrive(p, DT)
     n = 200
     tq = _run(d, [100.0, -50.0, 20.0, 0.0], np.zeros(4), n)
+    assert np.max(np.abs(d.i_d)) < 1e-9  # zero d-axis current control
     wc = 2 * math.pi * p.torque_bandwidth_Hz
     t90 = math.log(10.0) / wc  # 14.7 ms
     k90 = int(np.argmax(tq[:, 0] >= 90.0))
@@ -143,3 +144,49 @@ def test_in_the_car_battery_energy_covers_the_rocker_work_plus_losses(bump_runs)
     # the drive follows the lag's torque within the gearbox efficiency band
     lag = bump_runs["hinf", "lag"]
     assert np.ptp(r["heave_acc"]) == pytest.approx(np.ptp(lag["heave_acc"]), rel=0.05)
+
+
+def _car_energy(scenario):
+    """Run with the PMSM drive; the drive's energy accounts and the rocker work from the log."""
+    from pals_mj.controllers.runtime.registry import make_controller
+    from pals_mj.sim.loop import Simulation
+
+    sim = Simulation(scenario.vehicle(), make_controller(scenario.controller),
+                     scenario.sim_config(settle_s=0.0), heightfield=scenario.heightfield())
+    r = sim.run()
+    e = sim.actuators.energy_J()
+    dt = float(r["t"][1] - r["t"][0])
+    w = np.diff(r["rocker_angle"], axis=0) / dt  # mean rocker rate over each step
+    work = float(np.sum(r["rocker_torque"][1:] * w) * dt)  # torque held over the step
+    return {k: float(v.sum()) for k, v in e.items()}, work, r
+
+
+@pytest.mark.parametrize("road", ["bump", "iso8608"])
+def test_battery_energy_is_rocker_work_plus_modelled_losses(road):
+    from pals_mj.scenario import Scenario
+
+    sc = Scenario(road=road, speed_kmh=20.0 if road == "bump" else 100.0, duration_s=4.0,
+                  controller="hinf", actuator="pmsm")
+    e, work, r = _car_energy(sc)
+    losses = e["copper"] + e["converter"] + e["gearbox"]
+    assert min(e["copper"], e["converter"], e["gearbox"]) > 0.0
+    scale = abs(e["shaft"]) + losses
+    # the drive's own books close
+    assert e["battery"] == pytest.approx(e["shaft"] + losses + e["magnetic"], abs=1e-3 * scale)
+    # and its shaft work is the work MuJoCo's rockers received
+    assert e["battery"] == pytest.approx(work + losses + e["magnetic"], abs=0.01 * scale)
+
+
+def test_pmsm_moves_the_mu_4hz_result_by_less_than_1_db():
+    """The drive's gearbox losses and limits against the 25 Hz lag, class C 100 km/h."""
+    from pals_mj.analysis.metrics import welch_psd
+    from pals_mj.scenario import Scenario, run_scenario
+
+    band = {}
+    for a in ("lag", "pmsm"):
+        r = run_scenario(Scenario(road="iso8608", speed_kmh=100.0, duration_s=20.0, seed=1,
+                                  controller="mu", actuator=a))
+        f, p = welch_psd(r["heave_acc"], float(r["t"][1] - r["t"][0]))
+        band[a] = p[(f >= 3.5) & (f <= 4.5)].mean()
+    assert abs(10 * np.log10(band["pmsm"] / band["lag"])) < 1.0
+

@@ -61,3 +61,11 @@ def test_a_broken_controller_file_is_named(tmp_path, capsys):
     err = capsys.readouterr().err
     assert rc == 2 and f"controller file {bad}" in err
     assert err.strip().count("\n") == 0
+
+
+def test_skyhook_beats_passive_on_the_bump(tmp_path):
+    for name, ctl in (("p", "passive"), ("s", SKYHOOK)):
+        assert main(["run", "--controller", ctl, "--duration", "5", "--out",
+                     str(tmp_path / name), "--quiet", "--no-plot"]) == 0
+    p, s = load_run(tmp_path / "p"), load_run(tmp_path / "s")
+    assert np.ptp(s["heave_acc"]) < 0.75 * np.ptp(p["heave_acc"])  # measured 0.66

@@ -41,7 +41,9 @@ __all__ = ["PMSMDrive", "drive_constants"]
 N_PARAMS = 14
 # State rows per corner.
 _ID, _IQ, _XI_D, _XI_Q, _X2, _VD, _VQ, _TQ, _PB, _PCU = range(10)
-N_STATE = 10
+# Energy accounts per corner (J), since reset: battery, copper, converter, gearbox, shaft.
+_EB, _ECU, _ECONV, _EGEAR, _ESHAFT = range(10, 15)
+N_STATE = 15
 _P_SMOOTH_W = 1.0
 
 
@@ -107,6 +109,7 @@ def _drive_step(P, S, demand, rocker_rate, dt, n_sub, torque_out):
             iq_ref = -ilim
         p_el = 0.0
         p_cu = 0.0
+        p_m = 0.0
         vd = vq = 0.0
         for _ in range(n_sub):
             id_, iq = S[i, _ID], S[i, _IQ]
@@ -127,9 +130,11 @@ def _drive_step(P, S, demand, rocker_rate, dt, n_sub, torque_out):
             idm, iqm = 0.5 * (id_ + i1.real), 0.5 * (iq + i1.imag)
             p_el += 1.5 * (vd * idm + vq * iqm)
             p_cu += 1.5 * R * (idm * idm + iqm * iqm)
+            p_m += kt * iqm * w_m
             S[i, _ID], S[i, _IQ] = i1.real, i1.imag
         p_el /= n_sub
         p_cu /= n_sub
+        p_m /= n_sub
         iq = S[i, _IQ]
         t_m = kt * iq
         s = math.tanh(t_m * w_m / _P_SMOOTH_W)
@@ -140,6 +145,12 @@ def _drive_step(P, S, demand, rocker_rate, dt, n_sub, torque_out):
             pb = p_el * eta_c
             if P[_REGEN] == 0.0:
                 pb = 0.0
+        eta_s = eta_g**s
+        S[i, _EB] += pb * dt
+        S[i, _ECU] += p_cu * dt
+        S[i, _ECONV] += (pb - p_el) * dt
+        S[i, _EGEAR] += p_m * (1.0 - eta_s) * dt
+        S[i, _ESHAFT] += p_m * eta_s * dt
         S[i, _X2] += (iq * iq - S[i, _X2]) * (1.0 - math.exp(-dt / P[_TAU]))
         S[i, _VD], S[i, _VQ] = vd, vq
         S[i, _TQ], S[i, _PB], S[i, _PCU] = t_shaft, pb, p_cu
@@ -215,6 +226,21 @@ class PMSMDrive:
     @property
     def v_q(self) -> np.ndarray:
         return self.S[:, _VQ]
+
+    def energy_J(self) -> dict[str, np.ndarray]:
+        """Energy accounts since reset, per corner (J): ``battery`` drawn, ``copper``,
+        ``converter`` and ``gearbox`` losses, ``shaft`` work delivered to the rocker,
+        and ``magnetic`` (stored in the windings now). ``battery`` equals the sum of
+        the others up to the time discretisation."""
+        m = self.p.motor
+        return {
+            "battery": self.S[:, _EB].copy(),
+            "copper": self.S[:, _ECU].copy(),
+            "converter": self.S[:, _ECONV].copy(),
+            "gearbox": self.S[:, _EGEAR].copy(),
+            "shaft": self.S[:, _ESHAFT].copy(),
+            "magnetic": 0.75 * m.inductance_H * (self.i_d**2 + self.i_q**2),
+        }
 
     @property
     def i2t_state_A2(self) -> np.ndarray:
