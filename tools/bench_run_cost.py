@@ -55,7 +55,9 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=10.0)
     ap.add_argument("--repeats", type=int, default=3)
-    ap.add_argument("--controllers", default="passive,hinf")
+    ap.add_argument("--controllers", default="passive,hinf",
+                    help="comma-separated controller names (module:Class and files too)")
+    ap.add_argument("--actuator", default="lag", help="lag or pmsm (after issue 10)")
     args = ap.parse_args()
     base = Scenario(road="iso8608", road_class="C", speed_kmh=100.0, duration_s=args.seconds)
     bare = bare_step_s(base)
@@ -63,10 +65,14 @@ def main() -> None:
     n_steps = round((args.seconds + settle) / base.physics_dt_s)
     print(f"machine: {platform.machine()}, Python {platform.python_version()}, "
           f"mujoco {mujoco.__version__}; bare mj_step {bare * 1e6:.1f} µs")
+    print(f"actuator: {args.actuator}")
     print("| controller | µs per physics step | × bare step | real time |")
     print("| --- | --- | --- | --- |")
     for name in args.controllers.split(","):
-        go = _runner(base.replace(controller=name))
+        sc = base.replace(controller=name)
+        if args.actuator != "lag":
+            sc = sc.replace(actuator=args.actuator)
+        go = _runner(sc)
         go()  # warm-up: numba caches, controller files
         best = float("inf")
         for _ in range(args.repeats):
