@@ -17,7 +17,8 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-__all__ = ["Measurements", "Controller", "Driver"]
+__all__ = ["Measurements", "Controller", "Driver", "VehicleState", "DriverCommand",
+           "CommandDriver"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -87,3 +88,64 @@ class Driver(Protocol):
 
     def step(self, dt: float, x: float, y: float, yaw: float,
              speed: float) -> tuple[float, float]: ...
+
+
+@dataclass(frozen=True, slots=True)
+class VehicleState:
+    """What a manoeuvre driver sees at one control instant (SI units, ISO 8855)."""
+
+    t: float
+    """Simulation time since launch (s)."""
+    x: float
+    """World x of the chassis (m)."""
+    y: float
+    """World y of the chassis (m)."""
+    yaw: float
+    """Heading (rad), positive to the left."""
+    speed: float
+    """Forward speed along the chassis x axis (m/s)."""
+    lateral_velocity: float
+    """Velocity along the chassis y axis (m/s), positive to the left."""
+    yaw_rate: float
+    """Yaw rate (rad/s)."""
+    longitudinal_acc: float
+    """Acceleration along the chassis x axis (m/s^2), positive forward."""
+    lateral_acc: float
+    """Acceleration along the chassis y axis (m/s^2), positive to the left."""
+
+
+@dataclass(frozen=True, slots=True)
+class DriverCommand:
+    """A manoeuvre driver's command: drive *or* brake, and the steering-wheel angle.
+
+    The simulation converts the steering-wheel angle to the rack target through
+    the vehicle's steering ratio (:mod:`pals_mj.drivers.steering`).
+    """
+
+    drive_torque_Nm: float
+    """Total drive torque at the wheels (N m), split by ``VehicleParams.drive``."""
+    brake_torque_Nm: float
+    """Total brake torque (N m, >= 0), split by ``VehicleParams.brakes``."""
+    steering_wheel_angle_rad: float
+    """Hand-wheel angle (rad), positive to the left (ISO 8855)."""
+
+    def __post_init__(self) -> None:
+        if self.brake_torque_Nm < 0.0:
+            raise ValueError(f"brake_torque_Nm = {self.brake_torque_Nm!r} must be >= 0")
+        if self.brake_torque_Nm > 0.0 and self.drive_torque_Nm != 0.0:
+            raise ValueError("a driver commands drive or brake, never both at once "
+                             f"(drive {self.drive_torque_Nm!r}, brake {self.brake_torque_Nm!r})")
+
+
+@runtime_checkable
+class CommandDriver(Protocol):
+    """A manoeuvre driver (:mod:`pals_mj.drivers`): drive, brake and steering-wheel angle.
+
+    ``reset`` at the start of a run; ``command`` every control period with the
+    period ``dt`` (s) and the :class:`VehicleState`. The simulation accepts this
+    or the older :class:`Driver` (whose ``step`` returns drive torque and rack).
+    """
+
+    def reset(self) -> None: ...
+
+    def command(self, dt: float, state: VehicleState) -> DriverCommand: ...

@@ -24,11 +24,13 @@ from pals_mj.vehicle.params import (
     check_range,
 )
 
-__all__ = ["Scenario", "ROAD_KINDS", "ROAD_COHERENCE", "run_scenario"]
+__all__ = ["Scenario", "ROAD_KINDS", "ROAD_COHERENCE", "MANOEUVRES", "run_scenario"]
 
 ROAD_KINDS = ("flat", "bump", "iso8608")
 #: Left/right track models of the ISO 8608 road (docs/roads.md).
 ROAD_COHERENCE = ("exponential", "independent")
+#: Handling manoeuvres (docs/handling.md): ISO 4138, ISO 7401, ISO 7975; "none" = straight.
+MANOEUVRES = ("none", "steady-cornering", "step-steer", "brake-in-turn")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -60,6 +62,20 @@ class Scenario:
     control_dt_s: float = 0.001
     road_dx_m: float = 0.05
     """Heightfield spacing along the track (m)."""
+    manoeuvre: str = "none"
+    """One of :data:`MANOEUVRES`; the driver is built from the fields below
+    (:func:`pals_mj.drivers.manoeuvres.manoeuvre_driver`)."""
+    steering_wheel_angle_deg: float | None = None
+    """Steady cornering: the ramp's final hand-wheel angle (default 60 deg, the
+    paper's); step steer: the step's angle (default the calibrated a_y = 8 m/s^2 one)."""
+    ramp_s: float = 400.0
+    """Steady cornering: duration of the hand-wheel ramp (s); the paper's 0 -> 60 deg in 400 s."""
+    turn_radius_m: float = 100.0
+    """Brake in a turn: circle radius (m), positive = left turn."""
+    decel_m_per_s2: float = 5.0
+    """Brake in a turn: target deceleration (m/s^2)."""
+    brake_start_s: float = 6.0
+    """Brake in a turn: time of the brake application after launch (s)."""
 
     def __post_init__(self) -> None:
         if self.road not in ROAD_KINDS:
@@ -70,6 +86,9 @@ class Scenario:
         if self.road_coherence not in ROAD_COHERENCE:
             raise ParameterError(f"road_coherence = {self.road_coherence!r} must be one of "
                                  f"{', '.join(ROAD_COHERENCE)}")
+        if self.manoeuvre not in MANOEUVRES:
+            raise ParameterError(f"manoeuvre = {self.manoeuvre!r} must be one of "
+                                 f"{', '.join(MANOEUVRES)}")
         if self.road_class not in ISO_ROAD_CLASSES:
             raise ParameterError(
                 f"road_class = {self.road_class!r} must be one of {', '.join(ISO_ROAD_CLASSES)}"
@@ -84,6 +103,13 @@ class Scenario:
         check("speed_kmh", 0.0, 250.0)
         check("duration_s", 1e-3, 3600.0)
         check("road_dx_m", 0.005, 0.05)
+        check("ramp_s", 0.1, 36000.0)
+        check("decel_m_per_s2", 0.1, 15.0)
+        check("brake_start_s", 0.0, 3600.0)
+        if self.steering_wheel_angle_deg is not None:
+            check("steering_wheel_angle_deg", -720.0, 720.0)
+        if not abs(self.turn_radius_m) >= 5.0:
+            raise ParameterError(f"turn_radius_m = {self.turn_radius_m!r}: |R| must be >= 5 m")
         if not isinstance(self.seed, int) or self.seed < 0:
             raise ParameterError(f"seed = {self.seed!r} must be an integer >= 0")
         VehicleParams().with_payload(self.sprung_mass_kg)  # validates the payload range
@@ -178,6 +204,7 @@ def run_scenario(
     config_overrides : dict, optional
         Fields of :class:`~pals_mj.sim.config.SimConfig` to override.
     """
+    from pals_mj.drivers.manoeuvres import manoeuvre_driver
     from pals_mj.sim.loop import Simulation
 
     if controller is None or isinstance(controller, str):
@@ -185,7 +212,8 @@ def run_scenario(
 
         controller = make_controller(controller or scenario.controller,
                                      controller_dir=controller_dir)
-    sim = Simulation(scenario.vehicle(vehicle), controller,
-                     scenario.sim_config(**(config_overrides or {})),
-                     heightfield=scenario.heightfield())
+    vp = scenario.vehicle(vehicle)
+    cfg = scenario.sim_config(**(config_overrides or {}))
+    sim = Simulation(vp, controller, cfg, heightfield=scenario.heightfield(),
+                     driver=manoeuvre_driver(scenario, vp, cfg.driver))
     return sim.run(progress=progress)

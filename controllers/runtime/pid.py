@@ -28,6 +28,21 @@ flipping T and phi together leaves the roll pattern as written.
 The sum is saturated per corner at ``+-torque_limit_Nm`` (default: the
 actuator's peak torque, ``ActuatorParams.peak_torque_Nm``), and the low-frequency force reference is
 ``F_RC^(L)* = Delta T_sat / beta`` (N) with the measured ``beta``.
+
+Two readings of the draft's law (``form``), both driven by what the paper's PID
+uses -- chassis angles, rates and angular accelerations:
+
+* ``form="rate"`` (default, the registry's ``pid``, ``pid-hinf``, ``pid-mu``): the
+  law *is* the torque, ``T = K_p rate + K_i angle + K_d acc``. Stateless; the angle
+  term is a stiffness, so the body is not levelled (roll falls by ~44 %).
+* ``form="levelling"``: the law is the torque's *rate of change* (the velocity, or
+  incremental, form of a PID), ``dT/dt = K_p rate + K_i angle + K_d acc``, i.e.
+  ``T = K_p angle + K_i int(angle) + K_d rate``: integral action on the angle, which
+  levels the chassis in a steady turn until a rocker saturates -- the behaviour the
+  paper's steady-state cornering shows (levelled up to a_y ~ 4 m/s^2). The
+  *attitude reference* per loop (pitch, roll) is this integral, clamped at
+  ``+-torque_limit_Nm`` (anti-windup: the integral stops at the limit), and the
+  corner sums are clamped again at the limit. docs/handling.md compares the two.
 """
 
 from __future__ import annotations
@@ -41,12 +56,16 @@ from pals_mj.controllers.runtime.limits import torque_limit_Nm as torque_limit
 from pals_mj.interface import Measurements
 
 __all__ = [
+    "PID_FORMS",
     "PIDGains",
     "PID_GAINS",
     "PITCH_PATTERN",
     "ROLL_PATTERN",
     "PIDAttitudeController",
 ]
+
+#: The two readings of the draft's law (module docstring).
+PID_FORMS: tuple[str, ...] = ("rate", "levelling")
 
 PITCH_PATTERN = np.array([1.0, 1.0, -1.0, -1.0])
 """Corner signs of the pitch loop (FL, FR, RL, RR): extend the front for theta > 0."""
@@ -101,6 +120,10 @@ class PIDAttitudeController:
         Per-corner saturation of the demand (N m), default the actuator's peak torque.
     name : str, optional
         Controller name.
+    form : str, optional
+        ``"rate"`` (default, stateless) or ``"levelling"`` (the law integrated: the
+        attitude reference with integral action on the angles); see the module
+        docstring.
     """
 
     def __init__(
@@ -108,7 +131,13 @@ class PIDAttitudeController:
         gains: PIDGains | str = "pid",
         torque_limit_Nm: float | None = None,
         name: str = "pid",
+        form: str = "rate",
     ) -> None:
+        if form not in PID_FORMS:
+            raise ValueError(f"form = {form!r} must be one of {PID_FORMS}")
+        self.form = form
+        self._ref = np.zeros(2)  # integrated pitch, roll references (levelling form)
+        self._dt = 0.0
         if isinstance(gains, str):
             if gains not in PID_GAINS:
                 raise ValueError(f"gains = {gains!r} must be one of {sorted(PID_GAINS)}")
@@ -120,19 +149,41 @@ class PIDAttitudeController:
         self.name = name
 
     def reset(self, control_period_s: float) -> None:
-        """Nothing to reset (the loops are stateless); checks the period."""
+        """Check the period; the levelling form also clears its attitude references."""
         if not (math.isfinite(control_period_s) and control_period_s > 0):
             raise ValueError(f"control_period_s = {control_period_s!r} must be > 0")
+        self._dt = float(control_period_s)
+        self._ref[:] = 0.0
 
-    def torque_demand(self, meas: Measurements) -> np.ndarray:
-        """Saturated rocker torque demands Delta T (N m), corner order FL, FR, RL, RR."""
+    def loop_law(self, meas: Measurements) -> tuple[float, float]:
+        """The draft's law per loop, ``K_p rate + K_i angle + K_d acc`` (pitch, roll)."""
         g = self.gains
         t_pitch = (
             g.pitch_kp * meas.pitch_rate + g.pitch_ki * meas.pitch + g.pitch_kd * meas.pitch_acc
         )
         t_roll = g.roll_kp * meas.roll_rate + g.roll_ki * meas.roll + g.roll_kd * meas.roll_acc
+        return t_pitch, t_roll
+
+    @property
+    def attitude_reference(self) -> np.ndarray:
+        """Levelling form: the integrated (pitch, roll) torque references (N m)."""
+        return self._ref.copy()
+
+    def torque_demand(self, meas: Measurements) -> np.ndarray:
+        """Saturated rocker torque demands Delta T (N m), corner order FL, FR, RL, RR.
+
+        The levelling form advances its references by one control period per call
+        (call it once per control step)."""
+        t_pitch, t_roll = self.loop_law(meas)
+        lim = self.torque_limit_Nm
+        if self.form == "levelling":
+            if self._dt <= 0.0:
+                raise RuntimeError("the levelling form needs reset(control_period_s) first")
+            self._ref[0] = min(lim, max(-lim, self._ref[0] + self._dt * t_pitch))
+            self._ref[1] = min(lim, max(-lim, self._ref[1] + self._dt * t_roll))
+            t_pitch, t_roll = self._ref[0], self._ref[1]
         t = t_pitch * PITCH_PATTERN + t_roll * ROLL_PATTERN
-        return np.clip(t, -self.torque_limit_Nm, self.torque_limit_Nm)
+        return np.clip(t, -lim, lim)
 
     def force_reference(self, meas: Measurements) -> np.ndarray:
         """Low-frequency force references F_RC^(L)* = Delta T_sat / beta (N)."""
@@ -144,3 +195,26 @@ class PIDAttitudeController:
     def step(self, meas: Measurements) -> np.ndarray:
         """Rocker torque demands (N m)."""
         return self.torque_demand(meas)
+
+
+def with_form(controller, form: str):
+    """The same scheme with its PID attitude loops in ``form`` (``"rate"``/``"levelling"``).
+
+    Accepts a :class:`PIDAttitudeController` or a blended controller (anything with a
+    ``pid`` attribute holding one, e.g. the registry's ``pid-hinf``/``pid-mu``); returns
+    a new controller (the robust part is shared, it is reset at the start of a run).
+    """
+    import copy
+
+    def convert(p: PIDAttitudeController) -> PIDAttitudeController:
+        return PIDAttitudeController(p.gains, torque_limit_Nm=p.torque_limit_Nm, name=p.name,
+                                     form=form)
+
+    if isinstance(controller, PIDAttitudeController):
+        return convert(controller)
+    pid = getattr(controller, "pid", None)
+    if isinstance(pid, PIDAttitudeController):
+        c = copy.copy(controller)
+        c.pid = convert(pid)
+        return c
+    raise TypeError(f"{type(controller).__name__} has no PID attitude loops")

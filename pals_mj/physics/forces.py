@@ -19,6 +19,7 @@ Tire (per wheel, point contact under the wheel centre, see docs/model.md):
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -42,13 +43,13 @@ from pals_mj.conventions import (
     strut_vel_slice,
 )
 from pals_mj.physics.damper import damper_force
-from pals_mj.physics.tire import corner_forces, tire_parameter_vector
+from pals_mj.physics.tire import P_UNLOADED_RADIUS, corner_forces, tire_parameter_vector
 from pals_mj.roads.heightfield import Heightfield, OutsideHeightfieldError, surface_query
 from pals_mj.vehicle import names
 from pals_mj.vehicle.params import VehicleParams, check_range
 
 __all__ = ["RoadSurface", "FlatSurface", "ForceOptions", "ForceElements", "corner_forces",
-           "damper_force"]
+           "damper_force", "wheel_torque"]
 
 
 class RoadSurface(Protocol):
@@ -86,6 +87,34 @@ class ForceOptions:
         check_range("low_speed_m_per_s", self.low_speed_m_per_s, 0.0, 20.0, lo_open=True)
 
 
+def wheel_torque(s, i, drive_tq, drive_share, brake_tq, brake_share, bp, loaded_radius):
+    """Torque on wheel ``i``'s hinge (N m): its drive share, minus its brake share against
+    the spin.
+
+    The brake torque fades through stand-still as ``tanh(spin / bp[0])`` and, like an
+    ABS, falls linearly to zero as the wheel's braking slip ``-kappa`` goes from
+    ``bp[1]`` to ``bp[1] + bp[2]`` (``kappa = (spin r - V_x) / max(|V_x|, 1 m/s)``,
+    ``r`` the loaded radius, ``V_x`` the wheel centre's speed along its heading). The
+    driver commands drive or brake, never both; with no brake torque the result is
+    exactly ``drive_share * drive_tq``.
+    """
+    tq = drive_share * drive_tq
+    if brake_tq > 0.0:
+        o = FORCE_SENSOR_STRIDE * i
+        ax, ay, az = s[o + 3], s[o + 4], s[o + 5]
+        spin = ax * s[o + 9] + ay * s[o + 10] + az * s[o + 11]
+        # Heading on flat ground: axis x z, normalised.
+        hn = math.sqrt(ay * ay + ax * ax)
+        vx = (s[o + 6] * ay - s[o + 7] * ax) / hn if hn > 0.0 else 0.0
+        kappa = (spin * loaded_radius - vx) / max(abs(vx), 1.0)
+        f = 1.0
+        if -kappa > bp[1]:
+            f = max(0.0, 1.0 - (-kappa - bp[1]) / bp[2])
+        tq -= f * brake_share * brake_tq * math.tanh(spin / bp[0])
+    return tq
+
+
+_wheel_torque = numba.njit(cache=True)(wheel_torque)
 _corner_jit = numba.njit(cache=True)(corner_forces)
 _damper_jit = numba.njit(cache=True)(damper_force)
 _surface_jit = numba.njit(cache=True)(surface_query)
@@ -94,7 +123,7 @@ _surface_jit = numba.njit(cache=True)(surface_query)
 @numba.njit(cache=True)
 def _apply_kernel(sensordata, sidx, table, nrow, ncol, x0, y0, dx, dy, flat, P, tread, dt,
                   out, dampers, use_dampers, xfrc, wheel_ids, ctrl, damper_ids, drive_ids,
-                  drive_tq):
+                  drive_tq, drive_share, brake_tq, brake_share, brake_p):
     """All four corners on a heightfield (or flat ground); returns -1 or a wheel off the road."""
     s = np.empty(sidx.shape[0])
     for k in range(sidx.shape[0]):
@@ -118,7 +147,9 @@ def _apply_kernel(sensordata, sidx, table, nrow, ncol, x0, y0, dx, dy, flat, P, 
             f = _damper_jit(s[STRUT_VEL_OFFSET + i], dampers[i, 0], dampers[i, 1], dampers[i, 2])
         out[i, OUT_DAMPER] = f
         ctrl[damper_ids[i]] = -f
-        ctrl[drive_ids[i]] = 0.25 * drive_tq
+        ctrl[drive_ids[i]] = _wheel_torque(s, i, drive_tq, drive_share[i], brake_tq,
+                                           brake_share[i], brake_p,
+                                           P[P_UNLOADED_RADIUS] - out[i, OUT_DELTA])
     return bad
 
 
@@ -156,6 +187,14 @@ class ForceElements:
         self.tread = np.zeros((4, 2))  # longitudinal, lateral tread deflection (m)
         self.out = np.zeros((4, N_OUT))
         self.drive_torque_Nm = 0.0
+        """Total drive torque (N m) the driver commands, split by ``vp.drive``."""
+        self.brake_torque_Nm = 0.0
+        """Total brake torque (N m, >= 0) the driver commands, split by ``vp.brakes``."""
+        self.drive_share = np.array(vp.drive.wheel_shares())
+        self.brake_share = np.array(vp.brakes.wheel_shares())
+        b = vp.brakes
+        self.brake_p = np.array([b.spin_smoothing_rad_per_s, b.abs_slip_threshold,
+                                 b.abs_slip_band])
         if isinstance(road, Heightfield):
             self._surface = road.surface_table()
             self._table = np.frombuffer(self._surface[0], dtype=np.float64)
@@ -211,7 +250,8 @@ class ForceElements:
             d.sensordata, self.sensor_idx, self._table, nrow, ncol, x0, y0, dx, dy,
             self._flat, self.P, self.tread, dt, self.out, self.dampers, self.opt.dampers,
             d.xfrc_applied, self.wheel_body, d.ctrl, self.damper_act, self.drive_act,
-            self.drive_torque_Nm,
+            self.drive_torque_Nm, self.drive_share, self.brake_torque_Nm, self.brake_share,
+            self.brake_p,
         )
         if bad >= 0:
             o = FORCE_SENSOR_STRIDE * bad
@@ -233,7 +273,10 @@ class ForceElements:
                  if self.opt.dampers else 0.0)
             self.out[i, OUT_DAMPER] = f
             d.ctrl[self.damper_act[i]] = -f
-            d.ctrl[self.drive_act[i]] = 0.25 * self.drive_torque_Nm
+            d.ctrl[self.drive_act[i]] = wheel_torque(
+                s, i, self.drive_torque_Nm, self.drive_share[i], self.brake_torque_Nm,
+                self.brake_share[i], self.brake_p,
+                self.P[P_UNLOADED_RADIUS] - self.out[i, OUT_DELTA])
 
     def tire_potential_energy(self) -> float:
         """Elastic energy stored in the radial tire springs (J), for energy checks."""

@@ -26,11 +26,13 @@ from pals_mj.conventions import (
     OUT_FY,
 )
 
-__all__ = ["corner_forces", "tire_parameter_vector", "N_TIRE_PARAMS"]
+__all__ = ["corner_forces", "tire_parameter_vector", "N_TIRE_PARAMS", "P_UNLOADED_RADIUS"]
 
 # Parameter vector layout of corner_forces (float64 array).
 _R0, _KT, _CT, _MU, _SX, _SY, _CX, _CY, _E, _BX, _BY, _DLOW, _SLIP, _RR, _VLOW = range(15)
 N_TIRE_PARAMS = 15
+P_UNLOADED_RADIUS = _R0
+"""Index of the free radius in the parameter vector (the brakes' slip estimate reads it)."""
 
 
 def tire_parameter_vector(tire, *, tire_damping: bool, slip_forces: bool,

@@ -18,8 +18,9 @@ import numpy as np
 
 from pals_mj.actuator import make_actuator
 from pals_mj.conventions import COLUMNS, N_COLUMNS
+from pals_mj.drivers.steering import rack_of_steering_wheel, steering_wheel_of_rack
 from pals_mj.drivers.straight import StraightLineDriver
-from pals_mj.interface import Controller, Driver, Measurements
+from pals_mj.interface import CommandDriver, Controller, Driver, Measurements, VehicleState
 from pals_mj.physics.forces import FlatSurface, ForceElements, RoadSurface
 from pals_mj.roads.heightfield import OutsideHeightfieldError
 from pals_mj.sim.config import SimConfig
@@ -55,8 +56,11 @@ class Simulation:
         Road height query for the tires; default the heightfield, else flat.
     heightfield : pals_mj.roads.Heightfield, optional
         Road put into the MuJoCo scene (and used as the road if ``road`` is None).
-    driver : Driver, optional
-        Speed and steering; default a straight-line driver at the config's speed.
+    driver : Driver or CommandDriver, optional
+        Speed and steering; default a straight-line driver at the config's speed. A
+        :class:`~pals_mj.interface.CommandDriver` (the manoeuvre drivers of
+        :mod:`pals_mj.drivers`) commands drive or brake torque and the hand-wheel
+        angle, which goes to the rack through the steering ratio.
     """
 
     def __init__(
@@ -66,7 +70,7 @@ class Simulation:
         config: SimConfig | None = None,
         road: RoadSurface | None = None,
         heightfield=None,
-        driver: Driver | None = None,
+        driver: Driver | CommandDriver | None = None,
     ):
         self.vp = vp or VehicleParams()
         self.cfg = config or SimConfig()
@@ -80,8 +84,9 @@ class Simulation:
         self.controller = controller
         self.driver = driver or StraightLineDriver(self.cfg.driver, self.vp.wheelbase_m,
                                                    self.cfg.speed_m_per_s)
-        if not isinstance(self.driver, Driver):
-            raise TypeError("driver must implement pals_mj.interface.Driver")
+        self._command_driver = isinstance(self.driver, CommandDriver)
+        if not (self._command_driver or isinstance(self.driver, Driver)):
+            raise TypeError("driver must implement pals_mj.interface.Driver or CommandDriver")
         self.road = road if road is not None else (heightfield or FlatSurface())
         self.model = load_model(self.vp, heightfield)
         self.model.opt.timestep = self.cfg.physics_dt_s
@@ -119,6 +124,7 @@ class Simulation:
         self._row = np.zeros(N_COLUMNS)
         self._demand = np.zeros(4)
         self._z0 = 0.0
+        self._swa = 0.0
         # beta maps from the planar kinematics (the MJCF shares its hardpoints).
         self._beta_s, self._beta_tab = beta_table(self.vp)
         self.sensors = (SensorChannel(self.cfg.sensors, self.cfg.control_dt_s)
@@ -130,6 +136,8 @@ class Simulation:
         self.forces.reset()
         self.actuators.reset()
         self.forces.drive_torque_Nm = 0.0
+        self.forces.brake_torque_Nm = 0.0
+        self._swa = 0.0
 
     def reset(self) -> None:
         """Design pose at x_start, settle at stand-still, then launch at speed."""
@@ -173,7 +181,8 @@ class Simulation:
             self._rocker_qadr_arr, self._strut_idx, self._beta_s, self._beta_tab,
             self.forces.out, np.asarray(self.actuators.torque),
             self._demand if demand is None else demand, self.forces.drive_torque_Nm,
-            self._z0, self.actuators.battery_power_W, self._row,
+            self._z0, self.actuators.battery_power_W, self._row, self._swa,
+            self.forces.brake_torque_Nm,
         )
         return self._row
 
@@ -212,6 +221,20 @@ class Simulation:
         ne = int(d.ne)
         return float(np.max(np.abs(d.efc_pos[:ne]))) if ne else 0.0
 
+    def _drive_command(self, dt: float) -> None:
+        """A manoeuvre driver's command: drive or brake torque, hand wheel -> rack."""
+        r, c = self._row, COLUMNS
+        state = VehicleState(
+            t=self.t, x=float(r[c["x"]]), y=float(r[c["y"]]), yaw=float(r[c["yaw"]]),
+            speed=float(r[c["speed"]]), lateral_velocity=float(r[c["lateral_vel"]]),
+            yaw_rate=float(r[c["yaw_rate"]]), longitudinal_acc=float(r[c["longitudinal_acc"]]),
+            lateral_acc=float(r[c["lateral_acc"]]))
+        cmd = self.driver.command(dt, state)
+        self.forces.drive_torque_Nm = float(cmd.drive_torque_Nm)
+        self.forces.brake_torque_Nm = float(cmd.brake_torque_Nm)
+        self._swa = float(cmd.steering_wheel_angle_rad)
+        self.data.ctrl[self.steer_act] = rack_of_steering_wheel(self.vp, self._swa)
+
     def _check(self) -> None:
         self.guard.check(self.t, self.data)
 
@@ -248,6 +271,7 @@ class Simulation:
         next_progress = 1.0
         check_every = max(1, int(round(cfg.check_dt_s / cfg.control_dt_s)))
         yaw_col, x_col = COLUMNS["yaw"], COLUMNS["x"]
+        self._swa = 0.0
         for k in range(n_ctrl + 1):
             meas = self.measure()
             if k % check_every == 0 or k == n_ctrl:
@@ -270,10 +294,14 @@ class Simulation:
                 )
             self._demand = demand
             self.actuators.set_demand(demand)
-            torque, rack = self.driver.step(cfg.control_dt_s, self._row[x_col], d.qpos[1],
-                                            self._row[yaw_col], meas.speed)
-            self.forces.drive_torque_Nm = torque
-            d.ctrl[self.steer_act] = rack
+            if self._command_driver:
+                self._drive_command(cfg.control_dt_s)
+            else:
+                torque, rack = self.driver.step(cfg.control_dt_s, self._row[x_col], d.qpos[1],
+                                                self._row[yaw_col], meas.speed)
+                self.forces.drive_torque_Nm = torque
+                d.ctrl[self.steer_act] = rack
+                self._swa = steering_wheel_of_rack(self.vp, rack)
             for _ in range(n_sub):
                 self._physics_step()
             self.t += cfg.control_dt_s

@@ -38,6 +38,10 @@ _PRATE, _RRATE, _YRATE = _S["pitch_rate"], _S["roll_rate"], _S["yaw_rate"]
 _PACC, _RACC, _LAT, _LON = _S["pitch_acc"], _S["roll_acc"], _S["lateral_acc"], _S[
     "longitudinal_acc"]
 _DRIVE, _GAP = _S["drive_torque"], _S["loop_gap"]
+_Y, _VLAT, _BETA_SLIP, _SWA, _BRAKE = (_S["y"], _S["lateral_vel"], _S["sideslip"],
+                                       _S["steering_wheel_angle"], _S["brake_torque"])
+#: Below this forward speed the sideslip is reported as 0 (m/s).
+SIDESLIP_MIN_SPEED_M_PER_S = 1.0
 _DEFL, _TDEFL, _LOAD, _FX, _FY = (_C["susp_defl"], _C["tire_defl"], _C["tire_load"],
                                   _C["tire_fx"], _C["tire_fy"])
 _RANG, _DEM, _TQ, _DAMP, _SVEL, _ROAD, _BETA = (
@@ -49,7 +53,7 @@ _BATT = _C["battery_power"]
 @numba.njit(cache=True)
 def sense(qpos, qvel, qacc, xpos, xmat, sensordata, efc_pos, ne, chassis, wheels, design_z,
           tire_static, rocker_qadr, strut_idx, beta_s, beta_tab, forces_out, torque, demand,
-          drive_torque, z0, battery_power, row):
+          drive_torque, z0, battery_power, row, steering_wheel_angle=0.0, brake_torque=0.0):
     """Fill ``row`` (N_COLUMNS) from the MuJoCo state and the force elements' outputs.
 
     Accelerations are MuJoCo's ``qacc`` of the last step (one physics step old).
@@ -69,6 +73,13 @@ def sense(qpos, qvel, qacc, xpos, xmat, sensordata, efc_pos, ne, chassis, wheels
     row[_RRATE], row[_PRATE], row[_YRATE] = qvel[3], qvel[4], qvel[5]
     row[_RACC], row[_PACC] = qacc[3], qacc[4]
     row[_DRIVE] = drive_torque
+    row[_Y] = qpos[1]
+    vlat = R[1] * qvel[0] + R[4] * qvel[1] + R[7] * qvel[2]
+    row[_VLAT] = vlat
+    row[_BETA_SLIP] = (np.arctan2(vlat, row[_SPEED])
+                       if row[_SPEED] > SIDESLIP_MIN_SPEED_M_PER_S else 0.0)
+    row[_SWA] = steering_wheel_angle
+    row[_BRAKE] = brake_torque
     gap = 0.0
     for k in range(ne):
         a = abs(efc_pos[k])

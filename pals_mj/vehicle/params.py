@@ -40,6 +40,8 @@ __all__ = [
     "SteeringParams",
     "PMSMParams",
     "ACTUATOR_DRIVES",
+    "DriveParams",
+    "BrakeParams",
     "ISO_ROAD_CLASSES",
 ]
 
@@ -279,6 +281,69 @@ class SteeringParams:
 
 
 @dataclass(frozen=True, kw_only=True)
+class DriveParams:
+    """Where the driver's drive torque goes (chosen, docs/parameters.md).
+
+    Permanent all-wheel drive with a locked 50/50 centre split and open-free
+    equal left/right shares: each wheel gets ``front_share/2`` or
+    ``(1 - front_share)/2`` of the total torque (N m at the wheel hinge).
+    """
+
+    front_share: float = 0.5
+    """Share of the total drive torque on the front axle (-)."""
+
+    def __post_init__(self) -> None:
+        check_range("front_share", self.front_share, 0.0, 1.0)
+
+    def wheel_shares(self) -> tuple[float, float, float, float]:
+        """Per-wheel share of the total drive torque, corner order FL, FR, RL, RR."""
+        f = self.front_share / 2
+        r = (1.0 - self.front_share) / 2
+        return (f, f, r, r)
+
+
+@dataclass(frozen=True, kw_only=True)
+class BrakeParams:
+    """Friction brakes at the four wheels (chosen, docs/parameters.md).
+
+    The driver commands one total brake torque (N m); each wheel gets its share
+    (fixed front/rear proportioning), applied against the wheel's spin as
+    ``-share * T_b * tanh(omega / spin_smoothing_rad_per_s)`` so that the torque is
+    continuous through stand-still, and released like an ABS when the wheel's
+    braking slip passes ``abs_slip_threshold`` (an inner rear wheel in a 5 m/s^2
+    turn braking at 5 m/s^2 carries < 2 kN and locks without it).
+    """
+
+    front_share: float = 0.65
+    """Share of the total brake torque on the front axle (-): SUVs with a 50/50
+    static distribution run 60-70 % front (dynamic load transfer in braking)."""
+    max_total_torque_Nm: float = 16000.0
+    """Largest total brake torque the driver may command (N m): ~1.4 g at 2950 kg
+    and 0.39 m, i.e. above the tire limit."""
+    spin_smoothing_rad_per_s: float = 0.5
+    """Spin-speed scale of the tanh fade of the brake torque through stand-still (rad/s)."""
+    abs_slip_threshold: float = 0.08
+    """ABS: braking slip -kappa above which a wheel's brake torque is released (-),
+    below the Magic Formula's peak (kappa ~ 0.12 with these tire coefficients)."""
+    abs_slip_band: float = 0.04
+    """ABS: slip over which the released torque falls from full to zero (-)."""
+
+    def __post_init__(self) -> None:
+        check_range("front_share", self.front_share, 0.0, 1.0)
+        check_range("max_total_torque_Nm", self.max_total_torque_Nm, 0.0, 1e5, lo_open=True)
+        check_range("spin_smoothing_rad_per_s", self.spin_smoothing_rad_per_s, 0.0, 100.0,
+                    lo_open=True)
+        check_range("abs_slip_threshold", self.abs_slip_threshold, 0.0, 1.0, lo_open=True)
+        check_range("abs_slip_band", self.abs_slip_band, 0.0, 1.0, lo_open=True)
+
+    def wheel_shares(self) -> tuple[float, float, float, float]:
+        """Per-wheel share of the total brake torque, corner order FL, FR, RL, RR."""
+        f = self.front_share / 2
+        r = (1.0 - self.front_share) / 2
+        return (f, f, r, r)
+
+
+@dataclass(frozen=True, kw_only=True)
 class Hardpoints:
     """Left-side hardpoints of one axle, axle frame (x from axle, y from centreline,
     z above ground), metres, at the design pose.
@@ -493,6 +558,10 @@ class VehicleParams:
     """Hand-wheel angle / road-wheel angle (-), chosen."""
     steering: SteeringParams = field(default_factory=SteeringParams)
     """Rack and steering servo."""
+    drive: DriveParams = field(default_factory=DriveParams)
+    """Drive torque distribution."""
+    brakes: BrakeParams = field(default_factory=BrakeParams)
+    """Brake torque distribution and smoothing."""
     payload_mass_range: tuple[float, float] = (0.89, 1.11)
     """Allowed M_s / M_nom (eq. 7 of the paper)."""
 

@@ -1,0 +1,104 @@
+"""Longitudinal loops of the manoeuvre drivers: speed hold and deceleration control.
+
+Both return one signed longitudinal demand that :func:`split` turns into a drive
+*or* a brake torque (never both): positive torque drives, negative brakes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from pals_mj.vehicle.params import VehicleParams, check_range
+
+__all__ = ["SpeedHold", "DecelerationParams", "DecelerationController", "split"]
+
+
+def split(torque_Nm: float, max_brake_Nm: float) -> tuple[float, float]:
+    """Signed wheel torque -> (drive torque, brake torque >= 0); one of them is 0."""
+    if torque_Nm >= 0.0:
+        return torque_Nm, 0.0
+    return 0.0, min(-torque_Nm, max_brake_Nm)
+
+
+class SpeedHold:
+    """PI on the forward speed (the straight-line driver's gains, N m per m/s and per m)."""
+
+    def __init__(self, speed_m_per_s: float, kp_Nm_per_mps: float, ki_Nm_per_m: float):
+        check_range("speed_m_per_s", speed_m_per_s, 0.0, 100.0)
+        self.v_target = speed_m_per_s
+        self.kp, self.ki = kp_Nm_per_mps, ki_Nm_per_m
+        self.integral = 0.0
+
+    def reset(self) -> None:
+        self.integral = 0.0
+
+    def step(self, dt: float, speed: float) -> float:
+        """Signed total wheel torque (N m)."""
+        err = self.v_target - speed
+        self.integral += err * dt
+        return self.kp * err + self.ki * self.integral
+
+
+@dataclass(frozen=True, kw_only=True)
+class DecelerationParams:
+    """Gains of the deceleration controller (chosen, docs/handling.md)."""
+
+    kp: float = 1.0
+    """Proportional gain on the deceleration error (-, as a fraction of m * error)."""
+    ki_per_s: float = 6.0
+    """Integral gain (1/s)."""
+    filter_Hz: float = 5.0
+    """First-order low-pass on the measured a_x (chassis vibration is not deceleration)."""
+    stop_speed_m_per_s: float = 1.0
+    """Below this speed the brake holds the feed-forward torque (the run is over)."""
+
+    def __post_init__(self) -> None:
+        check_range("kp", self.kp, 0.0, 100.0)
+        check_range("ki_per_s", self.ki_per_s, 0.0, 1000.0)
+        check_range("filter_Hz", self.filter_Hz, 0.01, 1000.0)
+        check_range("stop_speed_m_per_s", self.stop_speed_m_per_s, 0.0, 20.0)
+
+
+class DecelerationController:
+    """Brake torque for a target deceleration: feed-forward ``m |a| r`` plus PI on a_x.
+
+    ``m`` is the car's total mass plus the wheels' spin inertia over ``r^2``, ``r`` the
+    tire's loaded radius at M_nom;
+    the PI (on the low-passed measured a_x) removes what the feed-forward misses
+    (rolling resistance, wheel inertia, the brakes' tanh fade).
+    """
+
+    def __init__(self, vp: VehicleParams, decel_m_per_s2: float,
+                 params: DecelerationParams | None = None):
+        check_range("decel_m_per_s2", decel_m_per_s2, 0.0, 15.0, lo_open=True)
+        self.p = params or DecelerationParams()
+        self.target = -decel_m_per_s2
+        self.radius = vp.front.hardpoints.wheel_center[2]
+        # The car's mass plus the four wheels' spin inertia reflected to the ground.
+        from pals_mj.vehicle.kinematics import corner_body_inertias
+
+        i_spin = sum(2 * corner_body_inertias(a, vp.tire.unloaded_radius_m)["wheel"]
+                     .diag_inertia[1] for a in (vp.front, vp.rear))
+        self.mass = vp.total_mass_kg + i_spin / self.radius**2
+        self.max_brake = vp.brakes.max_total_torque_Nm
+        self.reset()
+
+    def reset(self) -> None:
+        self.integral = 0.0
+        self.ax_f: float | None = None
+
+    def step(self, dt: float, longitudinal_acc: float, speed: float) -> float:
+        """Signed total wheel torque (N m, negative = brake)."""
+        import math
+
+        p = self.p
+        if self.ax_f is None:
+            self.ax_f = longitudinal_acc
+        alpha = 1.0 - math.exp(-2.0 * math.pi * p.filter_Hz * dt)
+        self.ax_f += alpha * (longitudinal_acc - self.ax_f)
+        ff = self.mass * self.target * self.radius
+        if speed < p.stop_speed_m_per_s:
+            return ff
+        err = self.target - self.ax_f  # negative: not braking hard enough
+        self.integral += err * dt
+        return ff + self.mass * self.radius * (p.kp * err + p.ki_per_s * self.integral)
