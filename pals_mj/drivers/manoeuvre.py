@@ -99,9 +99,10 @@ class BrakeInTurnDriver:
     Path following on the kinematic bicycle, on the *course* (velocity direction)
     so that the body's sideslip is not a heading error::
 
-        delta = L/R - (L/v^2) (2 zeta w v e_psi + w^2 e_y)
+        delta = L/R - (L/v^2) (2 zeta w v e_psi + w^2 e_y + k_i int e_y),  k_i = w^3 / 4
 
-    with ``e_y`` the offset to the left of the path and ``e_psi`` the course error,
+    (the integral removes the radius offset the car's understeer would leave), with
+    ``e_y`` the offset to the left of the path and ``e_psi`` the course error,
     in hand-wheel angle through the steering ratio. At ``brake_start_s`` the hand
     wheel is fixed at its mean over the last ``hold_average_s`` and the
     deceleration controller takes over the longitudinal demand.
@@ -111,7 +112,7 @@ class BrakeInTurnDriver:
                  brake_start_s: float, decel_m_per_s2: float,
                  params: DriverParams | None = None,
                  decel_params: DecelerationParams | None = None,
-                 path_bandwidth_rad_s: float = 1.5, hold_average_s: float = 1.0):
+                 path_bandwidth_rad_s: float = 0.8, hold_average_s: float = 1.0):
         if not (math.isfinite(radius_m) and abs(radius_m) >= 5.0):
             raise ParameterError(f"radius_m = {radius_m!r}: |R| must be >= 5 m")
         check_range("brake_start_s", brake_start_s, 0.0, 36000.0)
@@ -136,6 +137,7 @@ class BrakeInTurnDriver:
         self.decel.reset()
         self._swa_sum = 0.0
         self._swa_n = 0
+        self._ey_int = 0.0
         self.held_swa: float | None = None
 
     def path_errors(self, state: VehicleState) -> tuple[float, float]:
@@ -156,7 +158,9 @@ class BrakeInTurnDriver:
             v = max(self.p.min_speed_m_per_s, abs(state.speed))
             e_y, e_psi = self.path_errors(state)
             w, z = self.w, self.p.lateral_damping
-            delta = self.L / self.R - (self.L / v**2) * (2 * z * w * v * e_psi + w * w * e_y)
+            self._ey_int += e_y * dt
+            delta = self.L / self.R - (self.L / v**2) * (
+                2 * z * w * v * e_psi + w * w * e_y + 0.25 * w**3 * self._ey_int)
             swa = delta * self.ratio
             if state.t >= self.brake_start - self.hold_average_s:
                 self._swa_sum += swa

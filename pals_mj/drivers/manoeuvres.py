@@ -28,7 +28,7 @@ from pals_mj.vehicle.params import VehicleParams
 __all__ = ["STEP_STEER_SWA_DEG", "STEP_STEER_RATE_DEG_S", "STEP_STEER_START_S",
            "RAMP_FINAL_DEG", "manoeuvre_driver", "DEFAULTS"]
 
-STEP_STEER_SWA_DEG = 30.0
+STEP_STEER_SWA_DEG = 53.1
 """Hand-wheel angle of the ISO 7401 step (deg): the angle at which the passive car
 at M_nom and 100 km/h has a_y = 8 m/s^2 in quasi-static cornering (the ISO 4138
 ramp, interpolated; docs/handling.md, checked by tests/test_handling.py)."""
