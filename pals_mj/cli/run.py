@@ -49,7 +49,22 @@ class _FlagAction(argparse.Action):
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--road", default="bump", help="flat | bump | iso8608 (default bump)")
+    p.add_argument("--road", default=None,
+                   help="flat | bump | iso8608 (default bump; flat with --manoeuvre)")
+    p.add_argument("--manoeuvre", default="none",
+                   help="steady-cornering (ISO 4138) | step-steer (ISO 7401) | brake-in-turn "
+                   "(ISO 7975) | none (default: straight line); docs/handling.md")
+    p.add_argument("--steering-angle", type=float, default=None, metavar="DEG",
+                   help="hand-wheel angle: the ramp's end (steady-cornering, default 60) or "
+                   "the step (step-steer, default the calibrated a_y = 8 m/s^2 angle)")
+    p.add_argument("--ramp", type=float, default=None, metavar="S",
+                   help="steady-cornering ramp duration in s (default 400)")
+    p.add_argument("--radius", type=float, default=None, metavar="M",
+                   help="brake-in-turn circle radius in m (default 100, > 0 = left)")
+    p.add_argument("--decel", type=float, default=None, metavar="MPS2",
+                   help="brake-in-turn deceleration in m/s^2 (default 5)")
+    p.add_argument("--brake-at", type=float, default=None, metavar="S",
+                   help="brake-in-turn brake application time in s (default 6)")
     p.add_argument("--road-class", default=None,
                    help="ISO 8608 class A-H (default C; iso8608 road only)")
     p.add_argument("--speed", type=float, default=None,
@@ -95,6 +110,7 @@ def scenario_slug(sc) -> str:
     """A folder name that says what ran: controller, road, speed, sprung mass, seed."""
     road = {"iso8608": f"iso{sc.road_class}", "bump": "bump", "flat": "flat"}[sc.road]
     parts = [sc.controller.replace(":", "_").replace("/", "_"), road,
+             *([sc.manoeuvre] if sc.manoeuvre != "none" else []),
              f"{sc.speed_kmh:g}kmh", f"{sc.sprung_mass_kg:g}kg"]
     if sc.road == "iso8608":
         parts.append(f"seed{sc.seed}")
@@ -147,23 +163,40 @@ def _sensors(args: argparse.Namespace):
 
 
 def _scenario(args: argparse.Namespace):
-    from pals_mj.scenario import Scenario
+    from pals_mj.drivers.manoeuvres import manoeuvre_defaults
+    from pals_mj.scenario import MANOEUVRES, Scenario
 
-    bump = args.road == "bump"
+    man = args.manoeuvre
+    if man not in MANOEUVRES:
+        raise ParameterError(f"--manoeuvre {man} must be one of {', '.join(MANOEUVRES)}")
+    mkw = {f: v for f, v in (("steering_wheel_angle_deg", args.steering_angle),
+                             ("ramp_s", args.ramp), ("turn_radius_m", args.radius),
+                             ("decel_m_per_s2", args.decel), ("brake_start_s", args.brake_at))
+           if v is not None}
+    mdef = manoeuvre_defaults(man, **{k: mkw[k] for k in ("ramp_s", "brake_start_s") if k in mkw})
+    if man == "none" and mkw:
+        raise ParameterError("--steering-angle, --ramp, --radius, --decel, --brake-at need "
+                             "--manoeuvre")
+    road = args.road if args.road is not None else str(mdef.get("road", "bump"))
+    bump = road == "bump"
     ignored = []
-    if args.road != "iso8608":
+    if road != "iso8608":
         ignored += [f for f, v in (("--road-class", args.road_class), ("--seed", args.seed))
                     if v is not None]
-    if args.road != "bump":
+    if road != "bump":
         ignored += [f for f, v in (("--bump-height", args.bump_height),
                                    ("--bump-length", args.bump_length)) if v is not None]
     if ignored:
-        raise ParameterError(f"{', '.join(ignored)} do(es) not apply to --road {args.road}")
+        raise ParameterError(f"{', '.join(ignored)} do(es) not apply to --road {road}")
     kw = dict(
-        road=args.road,
-        speed_kmh=args.speed if args.speed is not None else (20.0 if bump else 100.0),
+        road=road,
+        speed_kmh=args.speed if args.speed is not None else mdef.get(
+            "speed_kmh", 20.0 if bump else 100.0),
         sprung_mass_kg=args.sprung_mass,
-        duration_s=args.duration if args.duration is not None else (5.0 if bump else 10.0),
+        duration_s=args.duration if args.duration is not None else mdef.get(
+            "duration_s", 5.0 if bump else 10.0),
+        manoeuvre=man,
+        **mkw,
         controller=args.controller,
         actuator=args.actuator,
         sensors=_sensors(args),
@@ -214,7 +247,9 @@ def main(args: argparse.Namespace) -> int:
         return fail(str(e))
 
     log = (lambda *a: None) if args.quiet else (lambda *a: print(*a, file=sys.stderr))
-    log(f"pals run: {sc.road} road, {sc.speed_kmh:g} km/h, M_s = {sc.sprung_mass_kg:g} kg, "
+    log(f"pals run: {sc.road} road, "
+        f"{'' if sc.manoeuvre == 'none' else sc.manoeuvre + ', '}"
+        f"{sc.speed_kmh:g} km/h, M_s = {sc.sprung_mass_kg:g} kg, "
         f"{sc.duration_s:g} s, controller {sc.controller} -> {out}")
     t0 = time.perf_counter()
     sim_t = [0.0]

@@ -87,18 +87,21 @@ class DecelerationController:
         self.integral = 0.0
         self.ax_f: float | None = None
 
-    def step(self, dt: float, longitudinal_acc: float, speed: float) -> float:
-        """Signed total wheel torque (N m, negative = brake)."""
+    def step(self, dt: float, longitudinal_acc: float, speed: float,
+             scale: float = 1.0) -> float:
+        """Signed total wheel torque (N m, negative = brake); ``scale`` in [0, 1] scales the
+        target (a brake application ramped in)."""
         import math
 
         p = self.p
+        target = self.target * scale
         if self.ax_f is None:
             self.ax_f = longitudinal_acc
         alpha = 1.0 - math.exp(-2.0 * math.pi * p.filter_Hz * dt)
         self.ax_f += alpha * (longitudinal_acc - self.ax_f)
-        ff = self.mass * self.target * self.radius
+        ff = self.mass * target * self.radius
         if speed < p.stop_speed_m_per_s:
             return ff
-        err = self.target - self.ax_f  # negative: not braking hard enough
+        err = target - self.ax_f  # negative: not braking hard enough
         self.integral += err * dt
         return ff + self.mass * self.radius * (p.kp * err + p.ki_per_s * self.integral)

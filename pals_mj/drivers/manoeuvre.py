@@ -105,19 +105,24 @@ class BrakeInTurnDriver:
     ``e_y`` the offset to the left of the path and ``e_psi`` the course error,
     in hand-wheel angle through the steering ratio. At ``brake_start_s`` the hand
     wheel is fixed at its mean over the last ``hold_average_s`` and the
-    deceleration controller takes over the longitudinal demand.
+    deceleration controller takes over the longitudinal demand, its target ramped in
+    over ``brake_rise_s`` (a brake pedal applied in 0.3 s rather than a step, which
+    lifted the inner rear wheel for 0.36 s).
     """
 
     def __init__(self, vp: VehicleParams, radius_m: float, speed_m_per_s: float,
                  brake_start_s: float, decel_m_per_s2: float,
                  params: DriverParams | None = None,
                  decel_params: DecelerationParams | None = None,
-                 path_bandwidth_rad_s: float = 0.8, hold_average_s: float = 1.0):
+                 path_bandwidth_rad_s: float = 0.8, hold_average_s: float = 1.0,
+                 brake_rise_s: float = 0.3):
         if not (math.isfinite(radius_m) and abs(radius_m) >= 5.0):
             raise ParameterError(f"radius_m = {radius_m!r}: |R| must be >= 5 m")
         check_range("brake_start_s", brake_start_s, 0.0, 36000.0)
         check_range("path_bandwidth_rad_s", path_bandwidth_rad_s, 0.0, 20.0, lo_open=True)
         check_range("hold_average_s", hold_average_s, 0.0, 100.0, lo_open=True)
+        check_range("brake_rise_s", brake_rise_s, 0.0, 10.0)
+        self.brake_rise_s = brake_rise_s
         p = params or DriverParams()
         self.p = p
         self.vp = vp
@@ -170,7 +175,9 @@ class BrakeInTurnDriver:
                                  steering_wheel_angle_rad=swa)
         if self.held_swa is None:
             self.held_swa = self._swa_sum / self._swa_n if self._swa_n else 0.0
-        drive, brake = split(self.decel.step(dt, state.longitudinal_acc, state.speed),
+        rise = self.brake_rise_s
+        scale = min(1.0, (state.t - self.brake_start) / rise) if rise > 0 else 1.0
+        drive, brake = split(self.decel.step(dt, state.longitudinal_acc, state.speed, scale),
                              self.max_brake)
         return DriverCommand(drive_torque_Nm=drive, brake_torque_Nm=brake,
                              steering_wheel_angle_rad=self.held_swa)

@@ -26,7 +26,8 @@ from pals_mj.interface import CommandDriver
 from pals_mj.vehicle.params import VehicleParams
 
 __all__ = ["STEP_STEER_SWA_DEG", "STEP_STEER_RATE_DEG_S", "STEP_STEER_START_S",
-           "RAMP_FINAL_DEG", "manoeuvre_driver", "DEFAULTS"]
+           "RAMP_FINAL_DEG", "manoeuvre_driver", "manoeuvre_defaults", "DEFAULTS",
+           "BRAKE_HOLD_S"]
 
 STEP_STEER_SWA_DEG = 53.1
 """Hand-wheel angle of the ISO 7401 step (deg): the angle at which the passive car
@@ -43,8 +44,25 @@ RAMP_FINAL_DEG = 60.0
 DEFAULTS: dict[str, dict[str, float]] = {
     "steady-cornering": {"speed_kmh": 100.0},  # duration: ramp_s
     "step-steer": {"speed_kmh": 100.0, "duration_s": 6.0},
-    "brake-in-turn": {"speed_kmh": 80.0},  # duration: brake_start_s + 5 s
+    "brake-in-turn": {"speed_kmh": 80.0},  # duration: brake_start_s + 4 s
 }
+BRAKE_HOLD_S = 4.0
+"""Default time simulated after the brake application (s): 80 km/h at 5 m/s^2 stops in 4.4 s."""
+
+
+def manoeuvre_defaults(manoeuvre: str, *, ramp_s: float = 400.0,
+                       brake_start_s: float = 6.0) -> dict[str, float | str]:
+    """Default road ('flat'), speed (km/h) and duration (s) of a named manoeuvre."""
+    if manoeuvre == "none":
+        return {}
+    if manoeuvre not in DEFAULTS:
+        raise ValueError(f"manoeuvre = {manoeuvre!r} must be one of none, {', '.join(DEFAULTS)}")
+    out: dict[str, float | str] = {"road": "flat", **DEFAULTS[manoeuvre]}
+    if manoeuvre == "steady-cornering":
+        out["duration_s"] = ramp_s
+    elif manoeuvre == "brake-in-turn":
+        out["duration_s"] = brake_start_s + BRAKE_HOLD_S
+    return out
 
 
 def manoeuvre_driver(scenario, vp: VehicleParams,
