@@ -105,9 +105,9 @@ class BrakeInTurnDriver:
     ``e_y`` the offset to the left of the path and ``e_psi`` the course error,
     in hand-wheel angle through the steering ratio. At ``brake_start_s`` the hand
     wheel is fixed at its mean over the last ``hold_average_s`` and the
-    deceleration controller takes over the longitudinal demand, its target ramped in
-    over ``brake_rise_s`` (a brake pedal applied in 0.3 s rather than a step, which
-    lifted the inner rear wheel for 0.36 s).
+    deceleration controller takes over the longitudinal demand, its target optionally
+    ramped in over ``brake_rise_s`` (default 0: a step, as fast as the brakes go; the
+    passive car's inner rear wheel then lifts for 0.13 s, the same with a 0.15 s ramp).
     """
 
     def __init__(self, vp: VehicleParams, radius_m: float, speed_m_per_s: float,
@@ -115,7 +115,7 @@ class BrakeInTurnDriver:
                  params: DriverParams | None = None,
                  decel_params: DecelerationParams | None = None,
                  path_bandwidth_rad_s: float = 0.8, hold_average_s: float = 1.0,
-                 brake_rise_s: float = 0.3):
+                 brake_rise_s: float = 0.0):
         if not (math.isfinite(radius_m) and abs(radius_m) >= 5.0):
             raise ParameterError(f"radius_m = {radius_m!r}: |R| must be >= 5 m")
         check_range("brake_start_s", brake_start_s, 0.0, 36000.0)
