@@ -177,13 +177,28 @@ def test_pid_levels_until_a_rocker_saturates(pid_ramp):
     assert np.max(np.abs(np.degrees(s["roll"]))) > 0.3
 
 
-def test_pid_rate_form_reduces_roll_but_does_not_level():
-    """The stateless reading of the draft's law is a stiffness: the roll gradient falls,
-    but the body is not level (docs/handling.md)."""
-    p = PIDAttitudeController("pid")
-    assert p.form == "rate"
-    with pytest.raises(ValueError):
+def test_pid_levelling_form_integrates_and_clamps():
+    """The levelling form integrates the draft's law (hand values) and clamps the
+    attitude reference at the torque limit; the default stays the stateless form."""
+    from test_pid import _meas
+
+    assert PIDAttitudeController("pid").form == "rate"
+    with pytest.raises(ValueError, match="form"):
         PIDAttitudeController("pid", form="other")
+    p = PIDAttitudeController("pid", form="levelling")
+    with pytest.raises(RuntimeError, match="reset"):
+        p.torque_demand(_meas(roll=0.01))
+    p.reset(0.001)
+    for _ in range(100):
+        t = p.torque_demand(_meas(roll=0.01))
+    # 100 steps x 1 ms x K_i,roll 5000 N m/rad x 0.01 rad = 5 N m on the roll loop.
+    assert p.attitude_reference[1] == pytest.approx(5.0)
+    np.testing.assert_allclose(t, 5.0 * np.array([-1.0, 1.0, -1.0, 1.0]))
+    for _ in range(20000):
+        p.torque_demand(_meas(roll=0.01))
+    assert p.attitude_reference[1] == pytest.approx(torque_limit_Nm())
+    p.reset(0.001)
+    assert np.all(p.attitude_reference == 0.0)
 
 
 # ------------------------------------------------------ ISO 7401 step steer

@@ -24,6 +24,7 @@ import numpy as np
 from pals_mj.analysis.handling import (
     brake_in_turn_figures,
     steady_cornering_figures,
+    steering_angle_for_lateral_acc,
     step_steer_figures,
 )
 from pals_mj.controllers.runtime.limits import torque_limit_Nm
@@ -59,6 +60,11 @@ def scenario(manoeuvre: str, ramp_s: float, final_deg: float) -> Scenario:
 def figures(manoeuvre: str, sig: dict) -> dict:
     if manoeuvre == "steady-cornering":
         f = steady_cornering_figures(sig, torque_limit_Nm=torque_limit_Nm())
+        try:
+            f["step_steer_calibration_deg"] = float(np.degrees(
+                steering_angle_for_lateral_acc(sig, 8.0)))
+        except ValueError:
+            f["step_steer_calibration_deg"] = None
     elif manoeuvre == "step-steer":
         f = step_steer_figures(sig, STEP_STEER_START_S)
     else:

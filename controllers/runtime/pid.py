@@ -53,7 +53,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pals_mj.controllers.runtime.limits import torque_limit_Nm as torque_limit
-from pals_mj.interface import Measurements
+from pals_mj.interface import Controller, Measurements
 
 __all__ = [
     "PID_FORMS",
@@ -197,7 +197,7 @@ class PIDAttitudeController:
         return self.torque_demand(meas)
 
 
-def with_form(controller, form: str):
+def with_form(controller: Controller, form: str) -> Controller:
     """The same scheme with its PID attitude loops in ``form`` (``"rate"``/``"levelling"``).
 
     Accepts a :class:`PIDAttitudeController` or a blended controller (anything with a

@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 __all__ = ["path_radius", "steady_cornering_figures", "step_steer_figures",
+           "steering_angle_for_lateral_acc",
            "brake_in_turn_figures", "rms"]
 
 
@@ -125,3 +126,24 @@ def brake_in_turn_figures(sig: dict, brake_start_s: float, settle_s: float = 0.5
         "peak_yaw_rate_after": float(np.max(sig["yaw_rate"][w])),
         "peak_rocker_torque_Nm": float(np.max(np.abs(sig["rocker_torque"][w]))),
     }
+
+
+def steering_angle_for_lateral_acc(sig: dict, target_mps2: float,
+                                   smooth_s: float = 2.0) -> float:
+    """Hand-wheel angle (rad) at which a quasi-static cornering ramp first reaches
+    ``target_mps2`` of lateral acceleration, a_y averaged over ``smooth_s`` (near the
+    limit a_y(SWA) is flat and the body's small oscillations would pick the crossing),
+    then interpolated linearly: the ISO 7401 step-steer calibration (docs/handling.md)."""
+    t = sig["t"]
+    n = max(1, int(round(smooth_s / float(np.median(np.diff(t))))))
+    kernel = np.ones(n) / n
+    ay = np.convolve(sig["lateral_acc"], kernel, mode="same")
+    swa = np.convolve(sig["steering_wheel_angle"], kernel, mode="same")
+    ay[: n // 2], swa[: n // 2] = 0.0, 0.0  # the partial windows at the start
+    i = np.nonzero(ay >= target_mps2)[0]
+    if i.size == 0 or i[0] == 0:
+        raise ValueError(f"the ramp never reaches a_y = {target_mps2} m/s^2 "
+                         f"(max {float(np.max(ay)):.3f})")
+    k = int(i[0])
+    f = (target_mps2 - ay[k - 1]) / (ay[k] - ay[k - 1])
+    return float(swa[k - 1] + f * (swa[k] - swa[k - 1]))

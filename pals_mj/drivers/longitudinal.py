@@ -6,8 +6,10 @@ Both return one signed longitudinal demand that :func:`split` turns into a drive
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
+from pals_mj.vehicle.kinematics import corner_body_inertias
 from pals_mj.vehicle.params import VehicleParams, check_range
 
 __all__ = ["SpeedHold", "DecelerationParams", "DecelerationController", "split"]
@@ -75,8 +77,6 @@ class DecelerationController:
         self.target = -decel_m_per_s2
         self.radius = vp.front.hardpoints.wheel_center[2]
         # The car's mass plus the four wheels' spin inertia reflected to the ground.
-        from pals_mj.vehicle.kinematics import corner_body_inertias
-
         i_spin = sum(2 * corner_body_inertias(a, vp.tire.unloaded_radius_m)["wheel"]
                      .diag_inertia[1] for a in (vp.front, vp.rear))
         self.mass = vp.total_mass_kg + i_spin / self.radius**2
@@ -91,8 +91,6 @@ class DecelerationController:
              scale: float = 1.0) -> float:
         """Signed total wheel torque (N m, negative = brake); ``scale`` in [0, 1] scales the
         target (a brake application ramped in)."""
-        import math
-
         p = self.p
         target = self.target * scale
         if self.ax_f is None:

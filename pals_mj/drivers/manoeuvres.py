@@ -15,6 +15,8 @@ calls :func:`manoeuvre_driver` and passes the driver in.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 from pals_mj.drivers.manoeuvre import (
     BrakeInTurnDriver,
     SteeringTableDriver,
@@ -25,14 +27,19 @@ from pals_mj.drivers.straight import DriverParams
 from pals_mj.interface import CommandDriver
 from pals_mj.vehicle.params import VehicleParams
 
+if TYPE_CHECKING:
+    from pals_mj.scenario import Scenario
+
 __all__ = ["STEP_STEER_SWA_DEG", "STEP_STEER_RATE_DEG_S", "STEP_STEER_START_S",
            "RAMP_FINAL_DEG", "manoeuvre_driver", "manoeuvre_defaults", "DEFAULTS",
            "BRAKE_HOLD_S"]
 
-STEP_STEER_SWA_DEG = 53.1
-"""Hand-wheel angle of the ISO 7401 step (deg): the angle at which the passive car
-at M_nom and 100 km/h has a_y = 8 m/s^2 in quasi-static cornering (the ISO 4138
-ramp, interpolated; docs/handling.md, checked by tests/test_handling.py)."""
+STEP_STEER_SWA_DEG = 52.2
+"""Hand-wheel angle of the ISO 7401 step (deg): where the passive car at M_nom on the
+ISO 4138 ramp at 100 km/h (0 -> 60 deg in 400 s) first reaches a_y = 8 m/s^2
+(:func:`pals_mj.analysis.handling.steering_angle_for_lateral_acc`: 52.24 deg;
+``tools/bench_handling.py`` prints it). a_y(SWA) is flat there (8.09 m/s^2 at 60 deg):
+the car is at its adhesion limit, body on the bump stops. docs/handling.md."""
 STEP_STEER_RATE_DEG_S = 500.0
 """ISO 7401 steering rate (deg/s), as in the paper."""
 STEP_STEER_START_S = 1.0
@@ -65,7 +72,7 @@ def manoeuvre_defaults(manoeuvre: str, *, ramp_s: float = 400.0,
     return out
 
 
-def manoeuvre_driver(scenario, vp: VehicleParams,
+def manoeuvre_driver(scenario: Scenario, vp: VehicleParams,
                      params: DriverParams | None = None) -> CommandDriver | None:
     """The driver of ``scenario.manoeuvre`` (None for ``"none"``: the straight-line driver)."""
     m = scenario.manoeuvre
