@@ -247,3 +247,24 @@ def test_brake_in_turn_pitch_better_than_passive(brake_runs, scheme):
     f = brake_in_turn_figures(brake_runs[scheme], BRAKE_START_S)
     assert f["mean_longitudinal_acc_mps2"] == pytest.approx(-5.0, abs=0.3)
     assert 0.0 < f["mean_pitch_rad"] <= (1.0 - BRAKE_PITCH_MARGIN) * base, (scheme, f, base)
+
+
+# ------------------------------------------------------------------------ CLI
+def test_cli_manoeuvre_runs_on_flat_ground(tmp_path, capsys):
+    from pals_mj.cli import main
+    from pals_mj.outputs import load_run
+
+    out = tmp_path / "bit"
+    assert main(["run", "--manoeuvre", "brake-in-turn", "--brake-at", "0.3", "--duration",
+                 "0.6", "--out", str(out), "--no-plot", "--quiet"]) == 0
+    r = load_run(out)
+    assert r.meta["scenario"]["manoeuvre"] == "brake-in-turn"
+    sig = r.signals
+    for name in ("roll", "pitch", "longitudinal_acc", "lateral_acc", "yaw_rate", "sideslip",
+                 "speed", "steering_wheel_angle", "rocker_torque", "tire_load",
+                 "brake_torque"):
+        assert name in sig
+    assert np.max(sig["brake_torque"]) > 0.0
+    assert np.max(sig["steering_wheel_angle"]) > 0.0
+    assert main(["run", "--ramp", "5", "--out", str(tmp_path / "x"), "--quiet"]) == 2
+    assert "need --manoeuvre" in capsys.readouterr().err
