@@ -91,6 +91,13 @@ def test_voltage_limit_caps_motoring_torque_at_speed():
     assert np.all(vmag <= c["phase_voltage_limit_V"] * (1 + 1e-9))
     assert d.torque[0] == pytest.approx(200 * p.motor.gearbox_efficiency, rel=0.01)
     assert d.torque[2] < 0.2 * 200 and d.torque[3] <= 0.0  # no motoring torque left
+    # braking against the motion: full rated torque, not more, while the current loop
+    # holds; with the voltage saturated (0.9 of base speed and up) the current is the
+    # windings' (docs/actuator.md): measured 1.9 % over the rating at 0.9, below at 1.1+
+    d2 = PMSMDrive(p, DT)
+    _run(d2, [-273.0] * 4, rate, 500)
+    assert d2.torque[0] == pytest.approx(-p.peak_torque_Nm, rel=1e-3)
+    assert np.all(np.abs(d2.torque) <= p.peak_torque_Nm * 1.03)
 
 
 def test_i2t_folds_the_limit_back_to_continuous_torque_on_time():
@@ -168,6 +175,7 @@ def test_battery_energy_is_rocker_work_plus_modelled_losses(road):
     sc = Scenario(road=road, speed_kmh=20.0 if road == "bump" else 100.0, duration_s=4.0,
                   controller="hinf", actuator="pmsm")
     e, work, r = _car_energy(sc)
+    assert np.abs(r["rocker_torque"]).max() <= 273.0 * (1 + 1e-6)  # the rating holds
     losses = e["copper"] + e["converter"] + e["gearbox"]
     assert min(e["copper"], e["converter"], e["gearbox"]) > 0.0
     scale = abs(e["shaft"]) + losses

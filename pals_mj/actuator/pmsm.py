@@ -12,7 +12,9 @@ Per corner, every physics step ``dt`` (the current loop runs ten times in it,
 
 ``s`` is +1 when the motor drives the load and -1 when the load back-drives it
 (the gearbox loses in both directions), blended smoothly near zero power so the
-torque does not chatter as the rocker reverses. The PI gains cancel the
+torque does not chatter as the rocker reverses. Back-driven, the current limit
+is scaled by ``eta_g`` so the shaft torque stays within the peak (and, after
+the I^2 t foldback, the continuous) rating. The PI gains cancel the
 winding pole (``K_p = L w_c``, ``K_i = R w_c``), so the small-signal torque loop
 is the first-order ``w_c / (s + w_c)`` of the paper's draft with
 ``w_c = 2 pi torque_bandwidth_Hz``; it departs from it only at the voltage
@@ -103,6 +105,11 @@ def _drive_step(P, S, demand, rocker_rate, dt, n_sub, torque_out):
         zin = complex(R, w_e * L)
         ilim = P[_IPK] if S[i, _X2] < P[_ICONT] * P[_ICONT] else P[_ICONT]
         iq_ref = demand[i] / (kt * G)
+        # back-driven, the load sees G T_motor / eta_g: the current limit takes eta_g
+        # so that the shaft torque stays inside the actuator's rating
+        sp = math.tanh(kt * iq_ref * w_m / _P_SMOOTH_W)
+        if sp < 0.0:
+            ilim *= eta_g ** (-sp)
         if iq_ref > ilim:
             iq_ref = ilim
         elif iq_ref < -ilim:
