@@ -1,7 +1,9 @@
 """Run a state-space controller ``K`` (from synthesis or a controller file) in the car.
 
-The measurement vector is built with the signs and units of the generalized
-plant (:data:`pals_mj.controllers.io.MEAS_NAMES`)::
+The measurement vector is built **by the controller's input names** (any subset
+of :data:`pals_mj.controllers.io.MEAS_NAMES`, in any order; a controller
+whose inputs are unnamed must have the paper's 11 in that order), with the signs
+and units of the generalized plant::
 
     y = [ e_F = F_RC^(L)* - T_RC/beta   (4, N),
           dl_s                          (4, m, positive in compression),
@@ -12,6 +14,16 @@ conversion, both from :class:`~pals_mj.interface.Measurements`. The
 controller's outputs are linear-equivalent force demands ``F_RC`` (N); the
 demanded rocker torques are ``T = beta * F_RC``, clipped at
 ``+-torque_limit_Nm``. Without a reference (PALS-H-inf, PALS-mu) ``F^(L)* = 0``.
+
+Switch-on (``initial_state``): ``"steady"`` (default) sets the state, at the
+first step, to the controller's steady state for the first measurement --
+its deflections and force reference; accelerations are zero at a steady
+state -- with its force loop closed (delivered = demanded force, the actuator lag having unit
+DC gain): ``x = A x + B y(x)``, so a constant reading gives no transient. For
+a controller that measures no Delta l_s (the default set) every measurement of
+a car at rest -- at any payload -- is zero and this is the zero state; for the
+paper's 11-input files it is the state those readings would hold it at.
+``"zero"`` starts from x = 0 (the old behaviour).
 
 A continuous controller is discretized at the control period by the Tustin
 (bilinear) map in :meth:`LTIController.reset`, which keeps every stable pole
@@ -30,7 +42,25 @@ from pals_mj.controllers.io import MEAS_NAMES
 from pals_mj.controllers.runtime.limits import torque_limit_Nm as torque_limit
 from pals_mj.interface import Measurements
 
-__all__ = ["LTIController", "measurement_vector"]
+__all__ = ["LTIController", "measurement_vector", "measurement_selector"]
+
+
+def measurement_selector(names: list[str] | tuple[str, ...]) -> np.ndarray:
+    """Indices into the full 11-vector of :data:`MEAS_NAMES` for the controller inputs ``names``."""
+    full = list(MEAS_NAMES)
+    if all(n.startswith("u[") for n in names):
+        if len(names) != len(full):
+            raise ValueError(
+                f"an unnamed controller must have the {len(full)} paper measurements, "
+                f"got {len(names)} inputs"
+            )
+        return np.arange(len(full))
+    bad = [n for n in names if n not in full]
+    if bad:
+        raise ValueError(f"controller inputs {bad} are not measurements; known: {full}")
+    if len(set(names)) != len(names):
+        raise ValueError(f"controller inputs {list(names)} repeat a measurement")
+    return np.array([full.index(n) for n in names], dtype=int)
 
 
 def measurement_vector(meas: Measurements, f_ref: np.ndarray | None = None) -> np.ndarray:
@@ -65,33 +95,40 @@ class LTIController:
     Parameters
     ----------
     sys : control.StateSpace
-        11 inputs in :data:`~pals_mj.controllers.io.MEAS_NAMES` order, 4
-        outputs (force demands, N). Continuous, or discrete with the control
-        period as sample time.
+        Inputs named by measurements (:data:`~pals_mj.controllers.io.MEAS_NAMES`,
+        any subset; unnamed: all 11 in that order), 4 outputs (force demands,
+        N). Continuous, or discrete with the control period as sample time.
     name : str, optional
         Controller name.
     torque_limit_Nm : float, optional
         Clip of the torque demands (N m), default the actuator's peak torque.
+    initial_state : {"steady", "zero"}, optional
+        Switch-on state (module docstring), default ``"steady"``.
     """
 
-    def __init__(self, sys: ct.StateSpace, name: str = "lti",
-                 torque_limit_Nm: float | None = None):
+    def __init__(
+        self,
+        sys: ct.StateSpace,
+        name: str = "lti",
+        torque_limit_Nm: float | None = None,
+        initial_state: str = "steady",
+    ):
         if not isinstance(sys, ct.StateSpace):
             raise TypeError(f"sys must be a control.StateSpace, got {type(sys).__name__}")
-        if sys.ninputs != len(MEAS_NAMES) or sys.noutputs != 4:
-            raise ValueError(
-                f"sys must have {len(MEAS_NAMES)} inputs and 4 outputs, "
-                f"got {sys.ninputs} and {sys.noutputs}"
-            )
-        labels = list(sys.input_labels)
-        if not all(lab.startswith("u[") for lab in labels) and labels != list(MEAS_NAMES):
-            raise ValueError(f"sys inputs must be {list(MEAS_NAMES)}, got {labels}")
+        if sys.noutputs != 4:
+            raise ValueError(f"sys must have 4 outputs (force demands), got {sys.noutputs}")
+        self._sel = measurement_selector(list(sys.input_labels))
+        if initial_state not in ("steady", "zero"):
+            raise ValueError(f"initial_state = {initial_state!r} must be 'steady' or 'zero'")
         self.sys = sys
         self.name = name
         self.torque_limit_Nm = torque_limit(torque_limit_Nm)
+        self.initial_state = initial_state
+        self.input_names = tuple(MEAS_NAMES[i] for i in self._sel)
         self._dt: float | None = None
         self._abcd: tuple[np.ndarray, ...] | None = None
         self._x = np.zeros(sys.nstates)
+        self._started = False
 
     def reset(self, control_period_s: float) -> None:
         """Discretize (Tustin) at the control period and zero the state."""
@@ -111,13 +148,47 @@ class LTIController:
             self._abcd = tuple(np.asarray(m, dtype=float) for m in (sd.A, sd.B, sd.C, sd.D))
             self._dt = dt
         self._x = np.zeros(self.sys.nstates)
+        self._started = False
+
+    def _steady_state(self, y: np.ndarray) -> None:
+        """Set x to the steady state for reading y with the force loop closed."""
+        a, b, c, d = self._abcd
+        n = a.shape[0]
+        if n == 0:
+            return
+        # e_F inputs read f_ref - F; at steady state F = C x + D y (lag DC gain 1).
+        ef = np.array([i for i, k in enumerate(self._sel) if k < 4], dtype=int)
+        corner = np.array([self._sel[i] for i in ef], dtype=int)
+        # The reading was taken with F = 0 delivered: y(F) = y_rest - S F. At a
+        # steady state the body accelerations are zero, whatever this first
+        # reading shows (road, launch): only static offsets (dl_s) and the
+        # force reference are kept.
+        y_rest = y.copy()
+        acc = np.array([i for i, k in enumerate(self._sel) if k >= 8], dtype=int)
+        y_rest[acc] = 0.0
+        s_mat = np.zeros((y.size, 4))
+        s_mat[ef, corner] = 1.0
+        # Solve [I - A, -B][x; ] with y = y_rest - S (C x + D y)  ->  (I + S D) y = y_rest - S C x
+        g = np.linalg.solve(np.eye(y.size) + s_mat @ d, np.eye(y.size))
+        m = np.eye(n) - a + b @ g @ s_mat @ c
+        rhs = b @ g @ y_rest
+        try:
+            x = np.linalg.solve(m, rhs)
+        except np.linalg.LinAlgError:
+            return
+        if np.all(np.isfinite(x)):
+            self._x = x
 
     def force_demand(self, meas: Measurements, f_ref: np.ndarray | None = None) -> np.ndarray:
         """Advance one period; the force demands F_RC (N) for this instant."""
         if self._abcd is None:
             raise RuntimeError("call reset(control_period_s) before step()")
+        y = measurement_vector(meas, f_ref)[self._sel]
+        if not self._started:
+            self._started = True
+            if self.initial_state == "steady":
+                self._steady_state(y)
         a, b, c, d = self._abcd
-        y = measurement_vector(meas, f_ref)
         u = c @ self._x + d @ y
         self._x = a @ self._x + b @ y
         return u

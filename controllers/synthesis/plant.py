@@ -56,16 +56,7 @@ from pals_mj.controllers.synthesis.linear_model import (
     full_car,
     full_car_lft,
 )
-from pals_mj.controllers.synthesis.weights import (
-    Weights,
-    m_block,
-    w_act,
-    w_cmp,
-    w_cmr,
-    w_cmv,
-    w_td,
-    w_trk,
-)
+from pals_mj.controllers.synthesis.weights import MEASUREMENT_SETS, Weights, m_block
 from pals_mj.vehicle.linear_equivalent import LinearEquivalentParams
 
 __all__ = [
@@ -76,16 +67,54 @@ __all__ = [
     "COST_NAMES",
     "MEAS_NAMES",
     "CON_NAMES",
+    "MEAS_GROUPS",
+    "MEAS_UNITS_BY_NAME",
+    "measurement_names",
+    "disturbance_names",
+    "actuator_lag",
 ]
 
-DIST_NAMES: tuple[str, ...] = (
-    tuple(f"w_ref_{c}" for c in CORNERS)
-    + tuple(f"w_rd_{c}" for c in CORNERS)
-    + ("w_tqp", "w_tqr")
-    + tuple(f"n_e_{c}" for c in CORNERS)
-    + tuple(f"n_ls_{c}" for c in CORNERS)
-    + ("n_zdd_s", "n_thdd", "n_phdd")
-)
+MEAS_GROUPS: dict[str, tuple[str, ...]] = {
+    "e_F": tuple(f"e_F_{c}" for c in CORNERS),
+    "dl_s": tuple(f"y_dl_s_{c}" for c in CORNERS),
+    "acc": ("y_zdd_s", "y_thdd", "y_phdd"),
+}
+"""Measurement groups: force-tracking errors (N), suspension deflections (m),
+body accelerations (m/s^2, rad/s^2)."""
+NOISE_GROUPS: dict[str, tuple[str, ...]] = {
+    "e_F": tuple(f"n_e_{c}" for c in CORNERS),
+    "dl_s": tuple(f"n_ls_{c}" for c in CORNERS),
+    "acc": ("n_zdd_s", "n_thdd", "n_phdd"),
+}
+MEAS_UNITS_BY_NAME: dict[str, str] = {
+    **{n: "N" for n in MEAS_GROUPS["e_F"]},
+    **{n: "m" for n in MEAS_GROUPS["dl_s"]},
+    "y_zdd_s": "m/s^2",
+    "y_thdd": "rad/s^2",
+    "y_phdd": "rad/s^2",
+}
+
+
+def measurement_names(measurements: str = "paper") -> tuple[str, ...]:
+    """Names of the measurements of the set ``measurements`` (see ``weights.MEASUREMENT_SETS``)."""
+    if measurements not in MEASUREMENT_SETS:
+        raise ValueError(
+            f"measurements = {measurements!r} must be one of {sorted(MEASUREMENT_SETS)}"
+        )
+    return tuple(n for g in MEASUREMENT_SETS[measurements] for n in MEAS_GROUPS[g])
+
+
+def disturbance_names(measurements: str = "paper") -> tuple[str, ...]:
+    """Exogenous inputs: scaled disturbances, then one noise per measurement."""
+    return (
+        tuple(f"w_ref_{c}" for c in CORNERS)
+        + tuple(f"w_rd_{c}" for c in CORNERS)
+        + ("w_tqp", "w_tqr")
+        + tuple(n for g in MEASUREMENT_SETS[measurements] for n in NOISE_GROUPS[g])
+    )
+
+
+DIST_NAMES: tuple[str, ...] = disturbance_names("paper")
 COST_NAMES: tuple[str, ...] = (
     tuple(f"z_act_{c}" for c in CORNERS)
     + tuple(f"z_trk_{c}" for c in CORNERS)
@@ -193,53 +222,71 @@ def generalized_plant(
         car, blocks = full_car(lep, warp_leak=wts.warp_leak), ()
     dnames = [f"w_{n}" for n in DELTA_NAMES] if uncertain else []
     znames = [f"z_{n}" for n in DELTA_NAMES] if uncertain else []
+    dist = disturbance_names(wts.measurements)
+    meas = measurement_names(wts.measurements)
+    groups = MEASUREMENT_SETS[wts.measurements]
 
+    f_m = [f"F_dem_{c}" for c in cn] if wts.actuator_lag else [f"F_RC_{c}" for c in cn]
     sub = [
         car,
-        _siso_diag(m_block(wts.m_eps), 4, [f"u_{c}" for c in cn], [f"F_RC_{c}" for c in cn], "M"),
-        _siso_diag(w_act(), 4, [f"u_{c}" for c in cn], [f"z_act_{c}" for c in cn], "W_act"),
-        _siso_diag(
-            w_trk(wts.trk_pole_hz), 4, [f"e_{c}" for c in cn], [f"z_trk_{c}" for c in cn], "W_trk"
-        ),
-        _siso_diag(w_td(), 4, [f"dl_t_{c}" for c in cn], [f"z_td_{c}" for c in cn], "W_td"),
-        ct.ss(w_cmv(), inputs=["zdd_s"], outputs=["z_cmv"], name="W_cmv"),
-        ct.ss(w_cmp(), inputs=["thdd"], outputs=["z_cmp"], name="W_cmp"),
-        ct.ss(w_cmr(), inputs=["phdd"], outputs=["z_cmr"], name="W_cmr"),
+        _siso_diag(m_block(wts.m_eps), 4, [f"u_{c}" for c in cn], f_m, "M"),
+        _siso_diag(wts.act.ss(), 4, [f"u_{c}" for c in cn], [f"z_act_{c}" for c in cn], "W_act"),
+        _siso_diag(wts.trk.ss(), 4, [f"e_{c}" for c in cn], [f"z_trk_{c}" for c in cn], "W_trk"),
+        _siso_diag(wts.td.ss(), 4, [f"dl_t_{c}" for c in cn], [f"z_td_{c}" for c in cn], "W_td"),
+        ct.ss(wts.cmv.ss(), inputs=["zdd_s"], outputs=["z_cmv"], name="W_cmv"),
+        ct.ss(wts.cmp.ss(), inputs=["thdd"], outputs=["z_cmp"], name="W_cmp"),
+        ct.ss(wts.cmr.ss(), inputs=["phdd"], outputs=["z_cmr"], name="W_cmr"),
     ]
+    for key, sig, fl in (
+        ("ref", [f"F_L_{c}" for c in cn], wts.ref_lowpass_hz),
+        ("tq", ["T_p", "T_r"], wts.tq_lowpass_hz),
+    ):
+        lp = (
+            ct.ss(ct.tf([1.0], [1.0 / (2.0 * np.pi * fl), 1.0]))
+            if fl > 0
+            else ct.ss(np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), [[1.0]])
+        )
+        sub.append(_siso_diag(lp, len(sig), [f"{n}_raw" for n in sig], sig, f"LP_{key}"))
+    if wts.actuator_lag:
+        sub.append(
+            _siso_diag(actuator_lag(lep), 4, f_m, [f"F_RC_{c}" for c in cn], "LAG")
+        )
     # Static maps: input scalings, tracking error, measurement sums.
-    n_static_in = 4 + 4 + 2 + 11
     ins = (
-        list(DIST_NAMES)
+        list(dist)
+        + [f"F_L_{c}" for c in cn]
         + [f"F_RC_{c}" for c in cn]
         + [f"dl_s_{c}" for c in cn]
         + ["zdd_s", "thdd", "phdd"]
     )
     outs = (
-        [f"F_L_{c}" for c in cn]
+        [f"F_L_{c}_raw" for c in cn]
         + [f"zrd_{c}" for c in cn]
-        + ["T_p", "T_r"]
+        + ["T_p_raw", "T_r_raw"]
         + [f"e_{c}" for c in cn]
-        + list(MEAS_NAMES)
+        + list(meas)
     )
     dmat = np.zeros((len(outs), len(ins)))
     ii = {n: k for k, n in enumerate(ins)}
     oo = {n: k for k, n in enumerate(outs)}
     for c in cn:
-        dmat[oo[f"F_L_{c}"], ii[f"w_ref_{c}"]] = wts.w_ref
+        dmat[oo[f"F_L_{c}_raw"], ii[f"w_ref_{c}"]] = wts.w_ref
         dmat[oo[f"zrd_{c}"], ii[f"w_rd_{c}"]] = wts.w_rd
-        dmat[oo[f"e_{c}"], ii[f"w_ref_{c}"]] = wts.w_ref
+        dmat[oo[f"e_{c}"], ii[f"F_L_{c}"]] = 1.0
         dmat[oo[f"e_{c}"], ii[f"F_RC_{c}"]] = -1.0
-        dmat[oo[f"e_F_{c}"], ii[f"w_ref_{c}"]] = wts.w_ref
-        dmat[oo[f"e_F_{c}"], ii[f"F_RC_{c}"]] = -1.0
-        dmat[oo[f"e_F_{c}"], ii[f"n_e_{c}"]] = wts.noise_force_N
-        dmat[oo[f"y_dl_s_{c}"], ii[f"dl_s_{c}"]] = 1.0
-        dmat[oo[f"y_dl_s_{c}"], ii[f"n_ls_{c}"]] = wts.noise_defl_m
-    dmat[oo["T_p"], ii["w_tqp"]] = wts.w_tqp
-    dmat[oo["T_r"], ii["w_tqr"]] = wts.w_tqr
-    for a in ("zdd_s", "thdd", "phdd"):
-        dmat[oo[f"y_{a}"], ii[a]] = 1.0
-        dmat[oo[f"y_{a}"], ii[f"n_{a}"]] = wts.noise_acc
-    assert n_static_in == len(DIST_NAMES)
+        if "e_F" in groups:
+            dmat[oo[f"e_F_{c}"], ii[f"F_L_{c}"]] = 1.0
+            dmat[oo[f"e_F_{c}"], ii[f"F_RC_{c}"]] = -1.0
+            dmat[oo[f"e_F_{c}"], ii[f"n_e_{c}"]] = wts.noise_force_N
+        if "dl_s" in groups:
+            dmat[oo[f"y_dl_s_{c}"], ii[f"dl_s_{c}"]] = 1.0
+            dmat[oo[f"y_dl_s_{c}"], ii[f"n_ls_{c}"]] = wts.noise_defl_m
+    dmat[oo["T_p_raw"], ii["w_tqp"]] = wts.w_tqp
+    dmat[oo["T_r_raw"], ii["w_tqr"]] = wts.w_tqr
+    if "acc" in groups:
+        for a in ("zdd_s", "thdd", "phdd"):
+            dmat[oo[f"y_{a}"], ii[a]] = 1.0
+            dmat[oo[f"y_{a}"], ii[f"n_{a}"]] = wts.noise_acc
     sub.append(
         ct.ss(
             np.zeros((0, 0)),
@@ -251,9 +298,8 @@ def generalized_plant(
             name="static",
         )
     )
-    # Rename the car's road/torque inputs to the scaled signals (already equal names).
-    inplist = dnames + list(DIST_NAMES) + list(CON_NAMES)
-    outlist = znames + list(COST_NAMES) + list(MEAS_NAMES)
+    inplist = dnames + list(dist) + list(CON_NAMES)
+    outlist = znames + list(COST_NAMES) + list(meas)
     p = ct.interconnect(
         sub,
         inplist=inplist,
@@ -276,29 +322,44 @@ def generalized_plant(
     st = PlantStructure(
         blocks=tuple(blocks),
         n_delta=len(dnames),
-        nw=len(DIST_NAMES),
+        nw=len(dist),
         nz=len(COST_NAMES),
-        nmeas=len(MEAS_NAMES),
+        nmeas=len(meas),
         ncon=len(CON_NAMES),
         weights=wts,
+        dist_names=dist,
+        meas_names=meas,
     )
     return p, st
 
 
+def actuator_lag(lep: LinearEquivalentParams) -> ct.StateSpace:
+    """The actuator chain's torque lag ``1 / (s / (2 pi f_a) + 1)``, ``f_a`` from ``lep``.
+
+    The same first-order lag as :class:`pals_mj.actuator.RockerActuators` (which
+    takes its bandwidth from ``ActuatorParams``, as ``linear_equivalent`` does).
+    """
+    wa = 2.0 * np.pi * float(lep.torque_bandwidth_Hz)
+    return ct.ss(ct.tf([wa], [1.0, wa]))
+
+
 def implemented_controller(k: ct.StateSpace, weights: Weights | None = None) -> ct.StateSpace:
-    """The controller that runs in the car: ``M K`` (11 measurements -> 4 forces, N).
+    """The controller that runs in the car: ``M K`` (measurements -> 4 forces, N).
 
     Parameters
     ----------
     k : control.StateSpace
-        The synthesized controller, ``nmeas = 11`` inputs, ``ncon = 4`` outputs.
+        The synthesized controller, one input per measurement of
+        ``weights.measurements``, ``ncon = 4`` outputs.
     weights : Weights, optional
-        Must be the weights the plant was built with (for ``eps_M``).
+        Must be the weights the plant was built with (for ``eps_M`` and the
+        measurement names, which become the input names).
     """
     wts = Weights() if weights is None else weights
-    if k.ninputs != len(MEAS_NAMES) or k.noutputs != len(CON_NAMES):
+    meas = measurement_names(wts.measurements)
+    if k.ninputs != len(meas) or k.noutputs != len(CON_NAMES):
         raise ValueError(
-            f"k must have {len(MEAS_NAMES)} inputs and {len(CON_NAMES)} outputs, "
+            f"k must have {len(meas)} inputs and {len(CON_NAMES)} outputs, "
             f"got {k.ninputs} and {k.noutputs}"
         )
     m4 = ct.append(*([m_block(wts.m_eps)] * 4))
@@ -308,7 +369,42 @@ def implemented_controller(k: ct.StateSpace, weights: Weights | None = None) -> 
         mk.B,
         mk.C,
         mk.D,
-        inputs=list(MEAS_NAMES),
+        inputs=list(meas),
         outputs=[f"F_RC_dem_{c}" for c in CORNERS],
         name="MK",
+    )
+
+
+def residualize_fast_modes(sys: ct.StateSpace, omega_max: float) -> ct.StateSpace:
+    """Replace the modes faster than ``omega_max`` (rad/s) by their static contribution.
+
+    The Riccati H-inf controllers of the shaped plants have a few modes at
+    ~1e4-6e4 rad/s (far above the 1 kHz control rate, where Tustin folds them
+    onto z ~ -1 and, with the 1 ms sensor delay, they chatter). Singular
+    perturbation of those modes (``x_f' = 0``) keeps the response below
+    ``omega_max`` to O(omega / |lambda_f|) and the DC gain exactly. Synthesis
+    checks the closed loop again with the result.
+    """
+    from scipy.linalg import schur, solve_sylvester
+
+    a, b, c, d = (np.asarray(m, dtype=float) for m in (sys.A, sys.B, sys.C, sys.D))
+    n = a.shape[0]
+    if n == 0:
+        return sys
+    t, z, ns = schur(a, output="real", sort=lambda re, im: np.hypot(re, im) <= omega_max)
+    if ns == n:
+        return sys
+    a11, a12, a22 = t[:ns, :ns], t[:ns, ns:], t[ns:, ns:]
+    # decouple: [I X; 0 I] with A11 X - X A22 + A12 = 0
+    x = solve_sylvester(a11, -a22, -a12)
+    bz, cz = z.T @ b, c @ z
+    b1 = bz[:ns] - x @ bz[ns:]
+    b2 = bz[ns:]
+    c1 = cz[:, :ns]
+    c2 = cz[:, ns:] + c1 @ x
+    a22inv_b2 = np.linalg.solve(a22, b2)
+    dr = d - c2 @ a22inv_b2
+    return ct.ss(
+        a11, b1, c1, dr, inputs=list(sys.input_labels), outputs=list(sys.output_labels),
+        name=sys.name,
     )

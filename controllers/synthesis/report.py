@@ -36,7 +36,8 @@ def plot_sigma(cl, path: Path, gamma: float) -> None:
     plt.close(fig)
 
 
-def mu_certificates(controllers: dict[str, object], omega: np.ndarray | None = None):
+def mu_certificates(controllers: dict[str, object], omega: np.ndarray | None = None,
+                    weights=None):
     """Robust-performance mu (upper and lower bound) of ``F_l(P_unc, K)`` per controller.
 
     ``controllers`` maps a label to a synthesized ``K`` (11 measurements -> 4 forces,
@@ -49,7 +50,7 @@ def mu_certificates(controllers: dict[str, object], omega: np.ndarray | None = N
     from pals_mj.controllers.synthesis.hinf import lower_lft, single_threaded_blas
     from pals_mj.controllers.synthesis.mu import default_omega, mu_analysis
 
-    p, st = generalized_plant(linear_equivalent(), uncertain=True)
+    p, st = generalized_plant(linear_equivalent(), uncertain=True, weights=weights)
     blocks = blocks_from_structure(st)
     w = default_omega(160) if omega is None else omega
     out = {}

@@ -1,48 +1,67 @@
-"""The paper's weighting functions (Section III-A, eqs. 17-23), with its slips fixed.
+"""Weight sets of the generalized plant, as data: the paper's (eqs. 17-23) and ours.
 
-All weights are SISO transfer functions in ``s`` (rad/s) returned as
-``control.StateSpace``; :class:`Weights` collects them with the shifts that the
-Riccati H-infinity solver needs, so a synthesis report can record exactly what
-was used (:meth:`Weights.as_dict`).
+A weight set (:class:`Weights`) holds the input scalings, the SISO cost
+weights (each a :class:`WeightTF`: a gain times first/second-order factors in
+Hz), the numerical shifts the Riccati solver needs, the measurement noises and
+two plant options (which measurements the controller gets, and whether the
+actuator torque lag is part of the plant). It is frozen, validated on
+construction (messages name the field), written into every controller file's
+report, and can be loaded by name (:data:`WEIGHT_SET_NAMES`) or from a JSON
+or TOML file (:func:`load_weights`). ``docs/weights.md`` lists every field of
+every set and why it differs from the paper.
 
-Input (normalizing) weights, constants:
-``W_ref = 1800 N`` (max |F_RC|), ``W_rd = 0.25 m/s`` (road velocity),
-``W_tqp = 4050 N m``, ``W_tqr = 2700 N m``.
+``Weights()`` -- the dataclass defaults -- is the paper's set as printed
+(``weight_set("paper")``): it keeps ``generalized_plant(lep)`` and the recorded
+gamma = 57.82 where they were. ``pals synth`` uses :data:`DEFAULT_WEIGHT_SET`.
 
-Cost weights::
+The paper's weights (``s`` in rad/s)::
 
     W_act = (1/700) (s^2/(2pi 10)^2 + 2 s/(2pi 10) + 1) / (s^2/(2pi 100)^2 + 2 s/(2pi 100) + 1)
-    W_trk = (1/0.1) / (s/(2pi f_trk) + 1),                f_trk = 0.001 Hz (paper)
+    W_trk = 10 / (s/(2pi 0.001) + 1)
     W_td  = (10 s/(2pi 0.001) + 10) / (s^2/((2pi)^2 3) + 8 s/(2pi 4) + 1)
     W_cmv = 50 (s/(2pi 160) + 1) / (s/(2pi 20) + 1)
     W_cmp = W_cmr = 25 / (s/(2pi) + 1)
     M     = (s/(2pi 20) + 1) / (s + eps_M)
 
-Slips resolved:
+Slips resolved: ``W_td``'s denominator lacks an ``s`` on its middle term in the
+paper (it would be improper); restored, ``(2pi)^2 3`` kept as printed, so the
+denominator is the second-order factor ``f = sqrt(3) Hz, zeta = sqrt(3)``
+(poles 0.56 and 5.4 Hz, the text's "1-5 Hz band pass"). ``M``'s free
+integrator is shifted to ``1/(s + eps_M)``.
 
-* ``W_td``: the paper's denominator reads ``... + 8/(2pi 4) + 1`` (no ``s``
-  on the middle term, so it would be a first-order *improper* weight); the
-  ``s`` is restored. Its ``(2pi)^2 3`` is kept as printed: poles at 0.56 Hz
-  and 5.4 Hz, the "1-5 Hz band pass" the text describes.
-* ``M``: the free integrator ``1/s`` is shifted to ``1/(s + eps_M)``;
-  ``W_trk``'s pole at ``2pi 0.001`` rad/s is already off the axis (the paper's
-  "pole at a very low frequency") and is kept; both are parameters so their
-  effect on gamma can be measured (docs/control.md).
+A :class:`WeightTF` is ``gain * prod(zeros) / prod(poles) * prod(highpass)``
+with factors ``(f,) -> s/(2 pi f) + 1``, ``(f, zeta) -> s^2/(2 pi f)^2 +
+2 zeta s/(2 pi f) + 1`` and ``highpass_hz = f -> s/(s + 2 pi f)``.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import json
 import math
-from dataclasses import asdict, dataclass
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
 
 import control as ct
+import numpy as np
 
 __all__ = [
     "W_REF",
     "W_RD",
     "W_TQP",
     "W_TQR",
+    "WeightTF",
     "Weights",
+    "WeightsError",
+    "MEASUREMENT_SETS",
+    "WEIGHT_SET_NAMES",
+    "DEFAULT_WEIGHT_SET",
+    "weight_set",
+    "load_weights",
+    "resolve_weights",
     "w_act",
     "w_trk",
     "w_td",
@@ -62,45 +81,442 @@ W_TQP = 4050.0
 W_TQR = 2700.0
 """Roll disturbance moment scale (N m), eq. 17."""
 
+MEASUREMENT_SETS: dict[str, tuple[str, ...]] = {
+    "paper": ("e_F", "dl_s", "acc"),
+    "no_dl_s": ("e_F", "acc"),
+}
+"""Measurement sets by name (groups of :data:`plant.MEAS_NAMES`): ``paper`` is the
+paper's ``[F_RC, dl_s, zdd_s, thdd, phdd]`` (11); ``no_dl_s`` drops the four
+suspension deflections (7), so a static payload offset is not fed back."""
 
-def _tf(num: list[float], den: list[float]) -> ct.StateSpace:
-    return ct.ss(ct.tf(num, den))
+
+class WeightsError(ValueError):
+    """A weight set is malformed; the message names the offending field."""
 
 
+def _num(v: Any, name: str, *, positive: bool = True, allow_zero: bool = False) -> float:
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+        raise WeightsError(f"{name} = {v!r} must be a finite number")
+    if positive and not (v > 0 or (allow_zero and v == 0)):
+        raise WeightsError(f"{name} = {v!r} must be {'>= 0' if allow_zero else '> 0'}")
+    return float(v)
+
+
+def _factor(s: np.ndarray, fac: tuple[float, ...]) -> np.ndarray:
+    w = TWO_PI * fac[0]
+    if len(fac) == 1:
+        return s / w + 1.0
+    return (s / w) ** 2 + 2.0 * fac[1] * s / w + 1.0
+
+
+def _poly(fac: tuple[float, ...]) -> np.ndarray:
+    w = TWO_PI * fac[0]
+    if len(fac) == 1:
+        return np.array([1.0 / w, 1.0])
+    return np.array([1.0 / w**2, 2.0 * fac[1] / w, 1.0])
+
+
+@dataclass(frozen=True)
+class WeightTF:
+    """A SISO weight ``gain * prod(zeros) / prod(poles) * prod(s / (s + 2 pi f_hp))``.
+
+    Attributes
+    ----------
+    gain : float
+        Gain of the zero/pole part at s = 0 (the high-pass factors are 1 at high frequency).
+    zeros, poles : tuple of tuple of float
+        Factors: ``(f_Hz,)`` is ``s/(2 pi f) + 1``; ``(f_Hz, zeta)`` is
+        ``s^2/(2 pi f)^2 + 2 zeta s/(2 pi f) + 1``.
+    highpass_hz : tuple of float
+        First-order high-pass corners (Hz), each ``s / (s + 2 pi f)``.
+    """
+
+    gain: float
+    zeros: tuple[tuple[float, ...], ...] = ()
+    poles: tuple[tuple[float, ...], ...] = ()
+    highpass_hz: tuple[float, ...] = ()
+
+    def __post_init__(self) -> None:
+        self.validate("weight")
+
+    def validate(self, name: str) -> None:
+        """Raise :class:`WeightsError` naming ``name.<field>`` if anything is wrong."""
+        _num(self.gain, f"{name}.gain")
+        for key in ("zeros", "poles"):
+            for i, fac in enumerate(getattr(self, key)):
+                if not isinstance(fac, tuple) or len(fac) not in (1, 2):
+                    raise WeightsError(
+                        f"{name}.{key}[{i}] = {fac!r} must be [f_Hz] or [f_Hz, zeta]"
+                    )
+                _num(fac[0], f"{name}.{key}[{i}][0] (f_Hz)")
+                if len(fac) == 2:
+                    _num(fac[1], f"{name}.{key}[{i}][1] (zeta)")
+        for i, f in enumerate(self.highpass_hz):
+            _num(f, f"{name}.highpass_hz[{i}]")
+        nz = sum(len(f) for f in self.zeros)
+        npo = sum(len(f) for f in self.poles)
+        if nz > npo:
+            raise WeightsError(
+                f"{name}: {nz} zeros > {npo} poles (improper); add poles or drop zeros"
+            )
+
+    @property
+    def order(self) -> int:
+        """Number of states of :meth:`ss`."""
+        return sum(len(f) for f in self.poles) + len(self.highpass_hz)
+
+    def tf(self) -> ct.TransferFunction:
+        """The weight as a transfer function in ``s`` (rad/s)."""
+        num, den = np.array([self.gain]), np.array([1.0])
+        for fac in self.zeros:
+            num = np.polymul(num, _poly(fac))
+        for fac in self.poles:
+            den = np.polymul(den, _poly(fac))
+        for f in self.highpass_hz:
+            num = np.polymul(num, [1.0, 0.0])
+            den = np.polymul(den, [1.0, TWO_PI * f])
+        return ct.tf(num, den)
+
+    def ss(self) -> ct.StateSpace:
+        """The weight as a state-space system (order :attr:`order`)."""
+        return ct.ss(self.tf())
+
+    def response(self, omega: np.ndarray) -> np.ndarray:
+        """Complex frequency response at ``omega`` (rad/s)."""
+        s = 1j * np.asarray(omega, dtype=float)
+        h = np.full(s.shape, self.gain, dtype=complex)
+        for fac in self.zeros:
+            h *= _factor(s, fac)
+        for fac in self.poles:
+            h /= _factor(s, fac)
+        for f in self.highpass_hz:
+            h *= s / (s + TWO_PI * f)
+        return h
+
+    def as_dict(self) -> dict[str, Any]:
+        """Plain dict (JSON / TOML)."""
+        return {
+            "gain": self.gain,
+            "zeros": [list(f) for f in self.zeros],
+            "poles": [list(f) for f in self.poles],
+            "highpass_hz": list(self.highpass_hz),
+        }
+
+    @classmethod
+    def from_dict(cls, d: Any, name: str) -> WeightTF:
+        """Build from a dict, with errors naming ``name.<field>``."""
+        if isinstance(d, WeightTF):
+            return d
+        if not isinstance(d, Mapping):
+            raise WeightsError(f"{name} must be a table/object with 'gain', got {d!r}")
+        extra = set(d) - {"gain", "zeros", "poles", "highpass_hz"}
+        if extra:
+            raise WeightsError(
+                f"{name}: unknown key(s) {sorted(extra)}; allowed gain, zeros, poles, highpass_hz"
+            )
+        if "gain" not in d:
+            raise WeightsError(f"{name}.gain: missing")
+
+        def facs(key: str) -> tuple[tuple[float, ...], ...]:
+            v = d.get(key, [])
+            if not isinstance(v, (list, tuple)):
+                raise WeightsError(f"{name}.{key} must be a list of [f_Hz] or [f_Hz, zeta]")
+            out = []
+            for i, f in enumerate(v):
+                if isinstance(f, (int, float)) and not isinstance(f, bool):
+                    f = [f]
+                if not isinstance(f, (list, tuple)):
+                    raise WeightsError(f"{name}.{key}[{i}] = {f!r} must be [f_Hz] or [f_Hz, zeta]")
+                out.append(tuple(f))
+            return tuple(out)
+
+        hp = d.get("highpass_hz", [])
+        if not isinstance(hp, (list, tuple)):
+            raise WeightsError(f"{name}.highpass_hz must be a list of frequencies (Hz)")
+        w = cls.__new__(cls)
+        object.__setattr__(w, "gain", d["gain"])
+        object.__setattr__(w, "zeros", facs("zeros"))
+        object.__setattr__(w, "poles", facs("poles"))
+        object.__setattr__(w, "highpass_hz", tuple(hp))
+        w.validate(name)
+        object.__setattr__(w, "gain", float(w.gain))
+        return w
+
+
+# The paper's weights as printed (with the slips resolved, see the module docstring).
+_SQRT3 = math.sqrt(3.0)
+PAPER_ACT = WeightTF(1.0 / 700.0, zeros=((10.0, 1.0),), poles=((100.0, 1.0),))
+PAPER_TRK = WeightTF(10.0, poles=((0.001,),))
+PAPER_TD = WeightTF(10.0, zeros=((0.001,),), poles=((_SQRT3, _SQRT3),))
+PAPER_CMV = WeightTF(50.0, zeros=((160.0,),), poles=((20.0,),))
+PAPER_CMP = WeightTF(25.0, poles=((1.0,),))
+PAPER_CMR = WeightTF(25.0, poles=((1.0,),))
+
+_TF_FIELDS = ("act", "trk", "td", "cmv", "cmp", "cmr")
+_POSITIVE_FIELDS = (
+    "w_ref", "w_rd", "w_tqp", "w_tqr", "m_eps", "warp_leak", "noise_defl_m", "noise_acc",
+)
+
+
+@dataclass(frozen=True, kw_only=True)
+class Weights:
+    """One weight set: scalings, cost weights, shifts, noises and plant options.
+
+    The defaults are the paper's set as printed. Every field is recorded in the
+    controller file's report (:meth:`as_dict`); :meth:`from_dict` reads it back.
+    """
+
+    name: str = "paper"
+    """Label of the set (recorded in reports)."""
+    w_ref: float = W_REF
+    """F_RC^(L)* scale (N), eq. 18."""
+    w_rd: float = W_RD
+    """Road velocity scale (m/s), eq. 17."""
+    w_tqp: float = W_TQP
+    """Pitch moment scale (N m), eq. 17."""
+    w_tqr: float = W_TQR
+    """Roll moment scale (N m), eq. 17."""
+    ref_lowpass_hz: float = 0.0
+    """First-order low-pass (Hz) on F_RC^(L)* (its expected spectrum: the PID's
+    references are slow); 0 = none (the paper: a constant scale)."""
+    tq_lowpass_hz: float = 0.0
+    """First-order low-pass (Hz) on T_p, T_r (driver-induced moments are slow);
+    0 = none (the paper)."""
+    act: WeightTF = PAPER_ACT
+    """W_act on the control u = F_RC^(H)* (1/N)."""
+    trk: WeightTF = PAPER_TRK
+    """W_trk on the tracking error F_RC^(L)* - F_RC (1/N)."""
+    td: WeightTF = PAPER_TD
+    """W_td on each tire deflection dl_t (1/m)."""
+    cmv: WeightTF = PAPER_CMV
+    """W_cmv on z_s'' (s^2/m)."""
+    cmp: WeightTF = PAPER_CMP
+    """W_cmp on theta'' (s^2/rad)."""
+    cmr: WeightTF = PAPER_CMR
+    """W_cmr on phi'' (s^2/rad)."""
+    m_eps: float = 2.0 * math.pi * 1e-3
+    """Shift of M's integrator (rad/s); 2 pi 0.001 = 0.00628 rad/s, at W_trk's pole."""
+    warp_leak: float = 2.0 * math.pi * 1e-2
+    """Leak of the road-warp eigenvalue (rad/s), see linear_model: 2 pi 0.01 rad/s
+    (0.01 Hz). The uncontrollable warp sets a floor gamma ~ 0.37 / warp_leak at
+    DC with the paper's W_td (docs/control.md)."""
+    noise_force_N: float = 0.0
+    """Measurement noise on the force-tracking error channels (N); 0 by default:
+    those rows of D21 already have full rank through W_ref, and a force noise
+    ``N_F`` sets a floor ``gamma >= W_trk(0) N_F`` at DC."""
+    noise_defl_m: float = 1e-4
+    """Measurement noise on the suspension deflections (m)."""
+    noise_acc: float = 0.01
+    """Measurement noise on z_s'' (m/s^2), theta'' and phi'' (rad/s^2)."""
+    measurements: str = "paper"
+    """Measurement set, a key of :data:`MEASUREMENT_SETS`."""
+    actuator_lag: bool = False
+    """Put the first-order torque lag of the actuator chain (bandwidth
+    ``LinearEquivalentParams.torque_bandwidth_Hz``, from ``ActuatorParams``)
+    between M and the car. The paper's plant has none."""
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.name, str) or not self.name:
+            raise WeightsError(f"name = {self.name!r} must be a non-empty string")
+        for n in _POSITIVE_FIELDS:
+            _num(getattr(self, n), n)
+        _num(self.noise_force_N, "noise_force_N", allow_zero=True)
+        _num(self.ref_lowpass_hz, "ref_lowpass_hz", allow_zero=True)
+        _num(self.tq_lowpass_hz, "tq_lowpass_hz", allow_zero=True)
+        for n in _TF_FIELDS:
+            v = getattr(self, n)
+            if not isinstance(v, WeightTF):
+                raise WeightsError(f"{n} must be a WeightTF, got {type(v).__name__}")
+            v.validate(n)
+        if self.measurements not in MEASUREMENT_SETS:
+            raise WeightsError(
+                f"measurements = {self.measurements!r} must be one of {sorted(MEASUREMENT_SETS)}"
+            )
+        if not isinstance(self.actuator_lag, bool):
+            raise WeightsError(f"actuator_lag = {self.actuator_lag!r} must be true or false")
+
+    def as_dict(self) -> dict[str, Any]:
+        """The fields as a plain dict (for reports, controller files and weight files)."""
+        out: dict[str, Any] = {}
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            out[f.name] = v.as_dict() if isinstance(v, WeightTF) else v
+        return out
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any], *, base: Weights | None = None) -> Weights:
+        """A set from a dict; missing fields are taken from ``base`` (default: the paper set).
+
+        Raises :class:`WeightsError` naming the field that is unknown or invalid.
+        """
+        if not isinstance(d, Mapping):
+            raise WeightsError(f"a weight set must be a table/object, got {type(d).__name__}")
+        names = {f.name for f in dataclasses.fields(cls)}
+        extra = set(d) - names - {"base"}
+        if extra:
+            raise WeightsError(f"unknown field(s) {sorted(extra)}; allowed: {sorted(names)}")
+        kw: dict[str, Any] = {}
+        for k, v in d.items():
+            if k == "base":
+                continue
+            kw[k] = WeightTF.from_dict(v, k) if k in _TF_FIELDS else v
+        b = base if base is not None else Weights()
+        return dataclasses.replace(b, **kw)
+
+    def replace(self, **kw: Any) -> Weights:
+        """A copy with fields replaced (validated)."""
+        return dataclasses.replace(self, **kw)
+
+
+# ---------------------------------------------------------------------------
+# Our default set (docs/weights.md: the procedure, each change and its reason).
+# ---------------------------------------------------------------------------
+
+
+def search_family(
+    c_cmv: float, c_td: float, c_hop: float, scale: float = 1.0, name: str = "candidate"
+) -> Weights:
+    """The weight family of the search (``tools/weight_search.py``, docs/weights.md).
+
+    Parameters
+    ----------
+    c_cmv : float
+        Comfort gain (s^2/m; pitch the same, roll 0.45 x, by the passive car's
+        ratio of roll to heave acceleration at 4 Hz).
+    c_td : float
+        Tire-deflection gain (1/m).
+    c_hop : float
+        Peak factor of the wheel-hop term at 10.5 Hz (1 = none).
+    scale : float
+        Multiplies every cost weight (the normalization to gamma = 1).
+    """
+    _num(c_cmv, "c_cmv")
+    _num(c_td, "c_td")
+    _num(c_hop, "c_hop")
+    _num(scale, "scale")
+    lp5 = ((5.0, 0.3), (5.0, 0.3))
+    hp_c = (1.2, 1.2)
+    hop_z = ((10.5, 0.3 * c_hop),) if c_hop != 1.0 else ()
+    hop_p = ((10.5, 0.3),) if c_hop != 1.0 else ()
+    s = scale
+    return Weights(
+        name=name,
+        ref_lowpass_hz=0.5,
+        tq_lowpass_hz=0.5,
+        act=WeightTF(1e-4 * s, zeros=((10.0, 1.0),), poles=((100.0, 1.0),)),
+        trk=WeightTF(0.01 * s, poles=((0.3,),)),
+        td=WeightTF(c_td * s, zeros=hop_z, poles=((20.0,),) + hop_p, highpass_hz=(0.5, 0.5)),
+        cmv=WeightTF(c_cmv * s, highpass_hz=hp_c, poles=lp5),
+        cmp=WeightTF(c_cmv * s, highpass_hz=hp_c, poles=lp5),
+        cmr=WeightTF(0.45 * c_cmv * s, highpass_hz=hp_c, poles=lp5),
+        noise_force_N=0.1,
+        measurements="no_dl_s",
+        actuator_lag=True,
+    )
+
+
+DEFAULT_SEARCH_POINT: dict[str, float] = {"c_cmv": 40.0, "c_td": 1000.0, "c_hop": 2.0}
+"""The search's choice (tools/weight_search.py, docs/bench_weights.md)."""
+DEFAULT_GAMMA_SEARCH = 14.2
+"""gamma of that point before normalization (rounded); the default set divides every
+cost weight by it, so its gamma is ~1."""
+
+
+def _default_set() -> Weights:
+    return search_family(**DEFAULT_SEARCH_POINT, scale=1.0 / DEFAULT_GAMMA_SEARCH, name="default")
+
+
+_SETS = {"paper": Weights, "default": _default_set}
+WEIGHT_SET_NAMES: tuple[str, ...] = tuple(_SETS)
+DEFAULT_WEIGHT_SET = "default"
+"""The set ``pals synth`` uses (and the shipped hinf.json / mu.json)."""
+
+
+def weight_set(name: str) -> Weights:
+    """A named weight set: ``"paper"`` (as printed) or ``"default"`` (ours)."""
+    if name not in _SETS:
+        raise WeightsError(f"weight set {name!r} unknown; named sets: {list(WEIGHT_SET_NAMES)}")
+    return _SETS[name]()
+
+
+def load_weights(path: str | Path) -> Weights:
+    """Read a weight set from a JSON (``.json``) or TOML (``.toml``) file.
+
+    The document holds :class:`Weights` fields; ``base = "paper" | "default"``
+    (default ``"paper"``) supplies the fields it leaves out. Errors name the field.
+    """
+    p = Path(path)
+    text = p.read_text()
+    try:
+        if p.suffix.lower() == ".toml":
+            doc = tomllib.loads(text)
+        elif p.suffix.lower() == ".json":
+            doc = json.loads(text)
+        else:
+            raise WeightsError(f"{p}: weight files must end in .json or .toml")
+    except (json.JSONDecodeError, tomllib.TOMLDecodeError) as e:
+        raise WeightsError(f"{p}: cannot parse ({e})") from e
+    if not isinstance(doc, dict):
+        raise WeightsError(f"{p}: must hold a table/object of weight fields")
+    base = doc.get("base", "paper")
+    if base not in _SETS:
+        raise WeightsError(f"base = {base!r} must be one of {list(WEIGHT_SET_NAMES)}")
+    try:
+        return Weights.from_dict(doc, base=weight_set(base))
+    except WeightsError as e:
+        raise WeightsError(f"{p}: {e}") from e
+
+
+def resolve_weights(spec: str | Path | Weights | None) -> Weights:
+    """A weight set from a name, a file path, or a :class:`Weights` (None: the default set)."""
+    if spec is None:
+        return weight_set(DEFAULT_WEIGHT_SET)
+    if isinstance(spec, Weights):
+        return spec
+    s = str(spec)
+    if s in _SETS:
+        return weight_set(s)
+    p = Path(s)
+    if p.suffix.lower() in (".json", ".toml"):
+        if not p.exists():
+            raise FileNotFoundError(f"weight file {p} not found")
+        return load_weights(p)
+    raise WeightsError(
+        f"weights {s!r}: not a named set {list(WEIGHT_SET_NAMES)} nor a .json/.toml file"
+    )
+
+
+# Backward-compatible constructors of the paper's weights.
 def w_act() -> ct.StateSpace:
-    """Actuator weight: high pass 10 -> 100 Hz, 1/700 at DC, 1/7 at high frequency."""
-    w1, w2 = TWO_PI * 10.0, TWO_PI * 100.0
-    return _tf([1 / 700 / w1**2, 2 / 700 / w1, 1 / 700], [1 / w2**2, 2 / w2, 1.0])
+    """The paper's actuator weight: high pass 10 -> 100 Hz, 1/700 at DC, 1/7 at high frequency."""
+    return PAPER_ACT.ss()
 
 
 def w_trk(f_pole_hz: float = 0.001) -> ct.StateSpace:
     """Tracking weight 10 / (s/(2 pi f) + 1): near-integrator with its pole at ``f`` Hz."""
     if not (math.isfinite(f_pole_hz) and f_pole_hz > 0):
         raise ValueError(f"f_pole_hz = {f_pole_hz!r} must be a positive frequency (Hz)")
-    return _tf([10.0], [1.0 / (TWO_PI * f_pole_hz), 1.0])
+    return WeightTF(10.0, poles=((f_pole_hz,),)).ss()
 
 
 def w_td() -> ct.StateSpace:
-    """Tire-deflection weight, band pass (the paper's missing ``s`` restored)."""
-    return _tf(
-        [10.0 / (TWO_PI * 0.001), 10.0],
-        [1.0 / (TWO_PI**2 * 3.0), 8.0 / (TWO_PI * 4.0), 1.0],
-    )
+    """The paper's tire-deflection weight, band pass (its missing ``s`` restored)."""
+    return PAPER_TD.ss()
 
 
 def w_cmv() -> ct.StateSpace:
-    """Vertical comfort weight: 50, lead-lag 20 -> 160 Hz."""
-    return _tf([50.0 / (TWO_PI * 160.0), 50.0], [1.0 / (TWO_PI * 20.0), 1.0])
+    """The paper's vertical comfort weight: 50, lead-lag 20 -> 160 Hz."""
+    return PAPER_CMV.ss()
 
 
 def w_cmp() -> ct.StateSpace:
-    """Pitch comfort weight: 25, low pass at 1 Hz."""
-    return _tf([25.0], [1.0 / TWO_PI, 1.0])
+    """The paper's pitch comfort weight: 25, low pass at 1 Hz."""
+    return PAPER_CMP.ss()
 
 
 def w_cmr() -> ct.StateSpace:
-    """Roll comfort weight: 25, low pass at 1 Hz."""
-    return _tf([25.0], [1.0 / TWO_PI, 1.0])
+    """The paper's roll comfort weight: 25, low pass at 1 Hz."""
+    return PAPER_CMR.ss()
 
 
 def m_block(eps: float) -> ct.StateSpace:
@@ -113,61 +529,6 @@ def m_block(eps: float) -> ct.StateSpace:
     """
     if not (math.isfinite(eps) and eps > 0):
         raise ValueError(f"eps = {eps!r} must be > 0 rad/s (a free integrator breaks H-inf)")
-    return _tf([1.0 / (TWO_PI * 20.0), 1.0], [1.0, eps])
+    return ct.ss(ct.tf([1.0 / (TWO_PI * 20.0), 1.0], [1.0, eps]))
 
 
-@dataclass(frozen=True, kw_only=True)
-class Weights:
-    """The weight set and the numerical shifts of one synthesis.
-
-    Every field is recorded in the controller file's report.
-    """
-
-    w_ref: float = W_REF
-    """F_RC^(L)* scale (N)."""
-    w_rd: float = W_RD
-    """Road velocity scale (m/s)."""
-    w_tqp: float = W_TQP
-    """Pitch moment scale (N m)."""
-    w_tqr: float = W_TQR
-    """Roll moment scale (N m)."""
-    trk_pole_hz: float = 0.001
-    """Pole of W_trk (Hz); the paper's value."""
-    m_eps: float = 2.0 * math.pi * 1e-3
-    """Shift of M's integrator (rad/s); 2 pi 0.001 = 0.00628 rad/s, at W_trk's pole."""
-    warp_leak: float = 2.0 * math.pi * 1e-2
-    """Leak of the road-warp eigenvalue (rad/s), see linear_model: 2 pi 0.01 rad/s
-    (0.01 Hz). The uncontrollable warp sets a floor gamma ~ 0.37 / warp_leak at
-    DC (docs/control.md); at 0.01 Hz the floor (5.9) is far below the optimum."""
-    noise_force_N: float = 0.0
-    """Measurement noise on the force-tracking error channels (N); 0 by default:
-    those rows of D21 already have full rank through W_ref, and a force noise
-    ``N_F`` sets a floor ``gamma >= W_trk(0) N_F = 10 N_F`` at DC (the integral
-    action follows the noise)."""
-    noise_defl_m: float = 1e-4
-    """Measurement noise on the suspension deflections (m)."""
-    noise_acc: float = 0.01
-    """Measurement noise on z_s'' (m/s^2), theta'' and phi'' (rad/s^2)."""
-
-    def __post_init__(self) -> None:
-        for name in (
-            "w_ref",
-            "w_rd",
-            "w_tqp",
-            "w_tqr",
-            "trk_pole_hz",
-            "m_eps",
-            "warp_leak",
-            "noise_defl_m",
-            "noise_acc",
-        ):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-                raise ValueError(f"{name} = {v!r} must be a finite number > 0")
-        v = self.noise_force_N
-        if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
-            raise ValueError(f"noise_force_N = {v!r} must be a finite number >= 0")
-
-    def as_dict(self) -> dict[str, float]:
-        """The fields as a plain dict (for reports and controller files)."""
-        return asdict(self)

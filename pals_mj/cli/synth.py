@@ -22,6 +22,11 @@ from pals_mj.controllers.synthesis.pipeline import (
 )
 from pals_mj.controllers.synthesis.report import mu_certificates, plot_mu, plot_sigma
 from pals_mj.controllers.synthesis.ride_report import write_ride_report
+from pals_mj.controllers.synthesis.weights import (
+    DEFAULT_WEIGHT_SET,
+    WEIGHT_SET_NAMES,
+    resolve_weights,
+)
 
 __all__ = [
     "add_arguments", "main", "synthesize_hinf_controller", "synthesize_mu_controller",
@@ -54,6 +59,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--assets", action="store_true", help="write into the package assets (the shipped defaults)"
     )
     parser.add_argument(
+        "--weights",
+        default=DEFAULT_WEIGHT_SET,
+        metavar="NAME|FILE",
+        help=f"weight set: a name ({', '.join(WEIGHT_SET_NAMES)}) or a .json/.toml file "
+        f"(default {DEFAULT_WEIGHT_SET}; docs/weights.md)",
+    )
+    parser.add_argument(
         "--rtol",
         type=float,
         default=1e-3,
@@ -77,9 +89,10 @@ def main(args: argparse.Namespace) -> int:
     out.mkdir(parents=True, exist_ok=True)
     synthesized: dict[str, object] = {}
     implemented: dict[str, object] = {}
+    wts = resolve_weights(args.weights)
     kinds = ("hinf", "mu") if args.kind == "all" else (args.kind,)
     if "hinf" in kinds:
-        cf, extra = synthesize_hinf_controller(rtol=args.rtol)
+        cf, extra = synthesize_hinf_controller(weights=wts, rtol=args.rtol)
         path = save_controller(out / "hinf.json", cf)
         rep = cf.report["hinf"]
         print(
@@ -93,7 +106,7 @@ def main(args: argparse.Namespace) -> int:
             plot_sigma(extra["CL"], out / "hinf_sigma.png", cf.report["gamma"])
     if "mu" in kinds:
         print("mu: D-K iteration (about half a minute)...", flush=True)
-        cf, extra = synthesize_mu_controller()
+        cf, extra = synthesize_mu_controller(weights=wts)
         path = save_controller(out / "mu.json", cf)
         rep = extra["report"]
         per_it = ", ".join(f"{m:.4g}" for m in rep.mu_peak)
@@ -112,7 +125,7 @@ def main(args: argparse.Namespace) -> int:
             + f"; nominal norm (AB13DD) {rep.nominal_certificate['peak']:.5g}"
         )
     if args.report:
-        res = mu_certificates(synthesized)
+        res = mu_certificates(synthesized, weights=wts)
         plot_mu(res, out / "mu_report.png")
         for label, r in res.items():
             print(f"report: {label} robust-performance mu peak {r.peak:.5g} at "

@@ -28,9 +28,9 @@ Sign conventions (ISO 8855, shared with the simulation's sensor layer):
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
-from pals_mj.vehicle.params import VehicleParams
+from pals_mj.vehicle.params import ActuatorParams, VehicleParams
 
 __all__ = ["LinearEquivalentParams", "linear_equivalent"]
 
@@ -65,6 +65,11 @@ class LinearEquivalentParams:
     """|delta M_s| / M_nom, eq. 7."""
     damping_uncertainty: float = 0.30
     """|delta c_eq| / c_eq, eq. 7."""
+    torque_bandwidth_Hz: float = field(
+        default_factory=lambda: ActuatorParams().torque_bandwidth_Hz
+    )
+    """Bandwidth of the first-order rocker-torque lag of the actuator chain (Hz),
+    ``ActuatorParams.torque_bandwidth_Hz`` (the closed q-axis current loop)."""
 
     def corner(self, i: int) -> int:
         """Axle index (0 front, 1 rear) of corner i in FL, FR, RL, RR order."""
@@ -97,4 +102,5 @@ def linear_equivalent(vp: VehicleParams | None = None) -> LinearEquivalentParams
         c_t_Ns_per_m=vp.tire.damping_Ns_per_m,
         inerter_kg=tuple(k.rocker_inertia_kgm2() / b**2 for k, b in zip(kin, beta, strict=True)),
         beta_m_per_rad=tuple(beta),
+        torque_bandwidth_Hz=vp.actuator.torque_bandwidth_Hz,
     )

@@ -1,0 +1,168 @@
+"""The weight search behind the ``default`` weight set (docs/weights.md).
+
+Procedure (repeatable; this script is it):
+
+1. **Structure, by scaling** (fixed here, not searched): disturbances at their
+   expected magnitudes (the paper's W_ref, W_rd, W_tqp, W_tqr) with the slow
+   ones (PID reference, driver moments) low-passed at 0.5 Hz; each cost by
+   its allowable magnitude: W_act on u = F^(H)* (the *rate* of force,
+   M ~ 1/s), W_trk so that the force tracks its reference -- zero for
+   PALS-H-inf/mu -- below 0.3 Hz (no static force, no sag), W_td with a
+   double high-pass at 0.5 Hz (slow road warp is no road-holding objective),
+   flat to 20 Hz, with a wheel-hop peak at 10.5 Hz; comfort weights shaped
+   as a double high-pass at 1.2 Hz and two lightly damped second-order
+   low-passes at 5 Hz (binding 1-8 Hz, not at the 11.4 Hz invariant point);
+   the 25 Hz torque lag inside the plant; Delta l_s not measured.
+2. **Search** over three named scalars -- ``c_cmv`` (comfort gain),
+   ``c_td`` (tire-deflection gain), ``c_hop`` (wheel-hop peak) -- on a grid.
+   Each design: H-inf synthesis on the nominal plant, then the linear closed
+   loop on class C at 100 km/h (``controllers.synthesis.ride``, exponentially coherent tracks as the Scenario) at M_s = 2403, 2700,
+   2997 kg: 4 Hz band (3.5-4.5 Hz) z_s'' reduction vs passive, RMS z_s'',
+   RMS Delta l_t / passive (worst corner), RMS rocker torque.
+3. **Choice rule**: among designs with a stable controller and RMS torque
+   <= 110 N m (2.5 sigma below the 273 N m peak), maximize the worst-payload
+   4 Hz reduction subject to RMS Delta l_t <= 1.12 x passive; ties by lower
+   Delta l_t.
+4. **Normalization**: every cost weight divided by the chosen design's gamma,
+   so the default set has gamma = 1 (the controller is unchanged: gamma is
+   homogeneous in the cost scaling).
+
+Then confirm in MuJoCo (tests/test_ride_performance.py).
+
+Run::
+
+    .venv/bin/python tools/weight_search.py          # grid -> stdout, docs/bench_weights.md
+    .venv/bin/python tools/weight_search.py --quick    # 3 designs
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import time
+from pathlib import Path
+
+import numpy as np
+
+from pals_mj.controllers.synthesis.hinf import HinfError, hinf_synthesis
+from pals_mj.controllers.synthesis.plant import generalized_plant, implemented_controller
+from pals_mj.controllers.synthesis.ride import band_db, ride_response, rms_in_band
+from pals_mj.controllers.synthesis.weights import DEFAULT_SEARCH_POINT, Weights, search_family
+from pals_mj.vehicle.linear_equivalent import linear_equivalent
+
+OUT = Path(__file__).resolve().parents[1] / "docs" / "bench_weights.md"
+GRID = {"c_cmv": (30.0, 40.0, 60.0), "c_td": (1000.0, 2000.0, 4000.0), "c_hop": (1.0, 1.5, 2.0)}
+CHOSEN = DEFAULT_SEARCH_POINT
+"""What this script chose (weights.py's ``default`` is it, normalized)."""
+TORQUE_MAX_NM = 110.0
+DLT_MAX = 1.12
+F_EVAL = np.linspace(0.3, 78.0, 3000)  # the class C road band at 100 km/h (0.011-2.83 cycles/m)
+
+
+def candidate(c_cmv: float, c_td: float, c_hop: float, scale: float = 1.0) -> Weights:
+    """The weight set of one design point (``weights.search_family``)."""
+    return search_family(c_cmv, c_td, c_hop, scale)
+
+
+def linear_ride(lep, mk, passive) -> dict[str, list[float]]:
+    """Linear class C, 100 km/h figures at dM = -1, 0, +1."""
+    out: dict[str, list[float]] = {"db4": [], "rms_zdd": [], "dlt": [], "torque": []}
+    f = F_EVAL
+    lo, hi = f[0], f[-1]
+    for d in (-1, 0, 1):
+        r = ride_response(lep, mk, f, delta=(d, 0, 0))
+        p = passive[d]
+        out["db4"].append(band_db(f, r.psd("zdd_s"), p.psd("zdd_s")))
+        out["rms_zdd"].append(
+            rms_in_band(f, r.psd("zdd_s"), lo, hi) / rms_in_band(f, p.psd("zdd_s"), lo, hi) - 1
+        )
+        out["dlt"].append(max(
+            rms_in_band(f, r.psd(f"dl_t_{c}"), lo, hi) / rms_in_band(f, p.psd(f"dl_t_{c}"), lo, hi)
+            for c in ("FL", "FR", "RL", "RR")
+        ))
+        out["torque"].append(max(rms_in_band(f, r.psd(f"T_{c}"), lo, hi)
+                                 for c in ("FL", "FR", "RL", "RR")))
+    return out
+
+
+def evaluate(lep, w: Weights, passive) -> dict:
+    p, st = generalized_plant(lep, weights=w)
+    t0 = time.perf_counter()
+    try:
+        k, _cl, gamma, _rep = hinf_synthesis(p, st.nmeas, st.ncon)
+    except HinfError as e:
+        return {"error": str(e)}
+    dt = time.perf_counter() - t0
+    mk = implemented_controller(k, w)
+    kmax = float(np.linalg.eigvals(np.asarray(k.A)).real.max())
+    return {"gamma": gamma, "seconds": dt, "k_max_re": kmax, **linear_ride(lep, mk, passive)}
+
+
+def choose(rows: list[dict]) -> dict | None:
+    ok = [r for r in rows if "error" not in r and r["k_max_re"] < 0
+          and max(r["torque"]) <= TORQUE_MAX_NM and max(r["dlt"]) <= DLT_MAX]
+    if not ok:
+        return None
+    return max(ok, key=lambda r: (round(min(r["db4"]), 2), -max(r["dlt"])))
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="three designs only")
+    ap.add_argument("--no-write", action="store_true", help="do not write docs/bench_weights.md")
+    args = ap.parse_args()
+    lep = linear_equivalent()
+    passive = {d: ride_response(lep, None, F_EVAL, delta=(d, 0, 0)) for d in (-1, 0, 1)}
+    keys = list(GRID)
+    points = list(itertools.product(*GRID.values()))
+    if args.quick:
+        points = points[:: max(1, len(points) // 3)][:3]
+    rows = []
+    lines = [
+        "# Weight search (tools/weight_search.py)",
+        "",
+        "Linear closed loop, class C, 100 km/h, M_s = 2403 / 2700 / 2997 kg. "
+        "4 Hz: band-mean PSD of z_s'' over 3.5-4.5 Hz, dB below passive (positive = better); "
+        "RMS over the road band 0.3-78 Hz; Delta l_t: worst corner RMS / passive; "
+        "torque: worst corner RMS (N m); K: largest real part of the controller's poles (rad/s).",
+        "",
+        "| c_cmv | c_td | c_hop | gamma | 4 Hz dB | RMS z_s'' | RMS Delta l_t | RMS torque "
+        "| K max Re | s |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for pt in points:
+        kw = dict(zip(keys, pt, strict=True))
+        r = {**kw, **evaluate(lep, candidate(**kw), passive)}
+        rows.append(r)
+        if "error" in r:
+            line = f"| {pt[0]:g} | {pt[1]:g} | {pt[2]:g} | failed: {r['error'][:60]} |"
+        else:
+            line = (
+                f"| {pt[0]:g} | {pt[1]:g} | {pt[2]:g} | {r['gamma']:.3g} | "
+                + " / ".join(f"{v:.1f}" for v in r["db4"]) + " | "
+                + " / ".join(f"{100 * v:.0f} %" for v in r["rms_zdd"]) + " | "
+                + " / ".join(f"{v:.3f}" for v in r["dlt"]) + " | "
+                + " / ".join(f"{v:.0f}" for v in r["torque"]) + " | "
+                + f"{r['k_max_re']:.2g} | {r['seconds']:.2f} |"
+            )
+        lines.append(line)
+        print(line, flush=True)
+    best = choose(rows)
+    lines.append("")
+    if best is None:
+        lines.append("No design met the choice rule.")
+    else:
+        lines.append(
+            f"Chosen (rule: stable K, RMS torque <= {TORQUE_MAX_NM:g} N m, RMS Delta l_t <= "
+            f"{DLT_MAX:g} x passive, max worst-payload 4 Hz dB): c_cmv = {best['c_cmv']:g}, "
+            f"c_td = {best['c_td']:g}, c_hop = {best['c_hop']:g}, gamma = {best['gamma']:.4g}; "
+            f"the `default` set is it with every cost weight divided by gamma."
+        )
+    print(lines[-1])
+    if not args.no_write and not args.quick:
+        OUT.write_text("\n".join(lines) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
