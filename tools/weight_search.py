@@ -16,7 +16,8 @@ Procedure (repeatable; this script is it):
 2. **Search** over three named scalars -- ``c_cmv`` (comfort gain),
    ``c_td`` (tire-deflection gain), ``c_hop`` (wheel-hop peak) -- on a grid.
    Each design: H-inf synthesis on the nominal plant, then the linear closed
-   loop on class C at 100 km/h (``controllers.synthesis.ride``, exponentially coherent tracks as the Scenario) at M_s = 2403, 2700,
+   loop on class C at 100 km/h (``controllers.synthesis.ride``; tracks
+   exponentially coherent, as the Scenario's road) at M_s = 2403, 2700,
    2997 kg: 4 Hz band (3.5-4.5 Hz) z_s'' reduction vs passive, RMS z_s'',
    RMS Delta l_t / passive (worst corner), RMS rocker torque.
 3. **Choice rule**: among designs with a stable controller and RMS torque
