@@ -25,7 +25,6 @@ from pals_mj.controllers.synthesis.plant import (
     MEAS_UNITS_BY_NAME,
     generalized_plant,
     implemented_controller,
-    residualize_fast_modes,
 )
 from pals_mj.controllers.synthesis.weights import Weights, resolve_weights
 from pals_mj.vehicle.linear_equivalent import LinearEquivalentParams, linear_equivalent
@@ -33,34 +32,60 @@ from pals_mj.vehicle.linear_equivalent import LinearEquivalentParams, linear_equ
 __all__ = ["synthesize_hinf_controller", "synthesize_mu_controller", "MEAS_UNITS"]
 
 MEAS_UNITS: tuple[str, ...] = ("N",) * 4 + ("m",) * 4 + ("m/s^2", "rad/s^2", "rad/s^2")
-FAST_MODE_RAD_S = 5000.0
-"""Controller modes faster than this (rad/s; the control rate is 1 kHz = 6283 rad/s)
-are residualized (``plant.residualize_fast_modes``) before the file is written:
-the shaped default set's Riccati controllers have a few at 2.8e4-5.7e4 rad/s.
-The paper set's controllers have none (nothing changes)."""
+def retrying_hinf_step(P, nmeas: int, ncon: int):
+    """The D-K K-step: ``hinf_synthesis``, retried at a coarser bisection tolerance when
+    its final sweep check finds a peak a hair above the AB13DD-verified gamma.
+
+    On the default set's scaled plants the sweep and AB13DD differ by 2e-6 to 2e-3
+    relative at 1e-4 rad/s (the slow D-fit poles); another rtol lands on a
+    different final gamma that passes. Nothing is accepted unverified: every
+    returned K passed both checks.
+    """
+    from pals_mj.controllers.synthesis.hinf import HinfError, hinf_synthesis
+
+    err: Exception | None = None
+    for rtol in (1e-3, 2e-3, 4e-3, 8e-3, 1.6e-2):
+        try:
+            k, _cl, gamma, _rep = hinf_synthesis(P, nmeas, ncon, rtol=rtol)
+            return k, gamma
+        except HinfError as e:
+            err = e
+    raise err  # type: ignore[misc]
+
+
+def _hinf_retrying(p, st, rtol: float):
+    """``hinf_synthesis`` at ``rtol``, then 2x, 4x, 8x coarser if its sweep check trips
+    on a hair (see :func:`retrying_hinf_step`); the tolerance used is in the report."""
+    from pals_mj.controllers.synthesis.hinf import HinfError
+
+    err: Exception | None = None
+    for f in (1.0, 2.0, 4.0, 8.0):
+        try:
+            return hinf_synthesis(p, st.nmeas, st.ncon, rtol=rtol * f)
+        except HinfError as e:
+            err = e
+    raise err  # type: ignore[misc]
+
+
+def _warm_started(k_h):
+    """A D-K K-step whose first call (the unscaled plant) returns the nominal H-inf
+    controller ``k_h`` (with its verified norm on that plant), then
+    :func:`retrying_hinf_step`: the D-K iteration starts from PALS-H-inf's loop."""
+    from pals_mj.controllers.synthesis.hinf import hinf_norm, lower_lft
+
+    calls = [0]
+
+    def step(P, nmeas: int, ncon: int):
+        calls[0] += 1
+        if calls[0] == 1:
+            return k_h, float(hinf_norm(lower_lft(P, k_h, nmeas, ncon)))
+        return retrying_hinf_step(P, nmeas, ncon)
+
+    return step
 
 
 def _units(sys) -> list[str]:
     return [MEAS_UNITS_BY_NAME[n] for n in sys.input_labels]
-
-
-def _residualize(k, p, st):
-    """K with its fast modes residualized, and the nominal closed-loop norm it gives."""
-    import numpy as np
-
-    from pals_mj.controllers.synthesis.hinf import hinf_norm, lower_lft
-
-    kr = residualize_fast_modes(k, FAST_MODE_RAD_S)
-    if kr.nstates == k.nstates:
-        return k, None
-    cl = lower_lft(p, kr, st.nmeas, st.ncon)
-    stable = bool(np.linalg.eigvals(np.asarray(cl.A)).real.max() < 0)
-    return kr, {
-        "omega_max_rad_s": FAST_MODE_RAD_S,
-        "modes_removed": int(k.nstates - kr.nstates),
-        "closed_loop_stable": stable,
-        "closed_loop_norm": float(hinf_norm(cl)) if stable else float("inf"),
-    }
 
 
 def synthesize_hinf_controller(
@@ -89,12 +114,7 @@ def synthesize_hinf_controller(
     lep = linear_equivalent() if lep is None else lep
     wts = resolve_weights(weights)
     p, st = generalized_plant(lep, uncertain=False, weights=wts)
-    k, cl, gamma, rep = hinf_synthesis(p, st.nmeas, st.ncon, rtol=rtol)
-    k, resid = _residualize(k, p, st)
-    if resid is not None:
-        from pals_mj.controllers.synthesis.hinf import lower_lft
-
-        cl = lower_lft(p, k, st.nmeas, st.ncon)
+    k, cl, gamma, rep = _hinf_retrying(p, st, rtol)
     mk = implemented_controller(k, wts)
     cert = hinf_certificate(cl)
     report = {
@@ -105,7 +125,6 @@ def synthesize_hinf_controller(
         "hinf": rep.as_dict(),
         "order_K": int(k.nstates),
         "order_implemented": int(mk.nstates),
-        "fast_modes_residualized": resid,
         "plant": {
             "nstates": int(p.nstates),
             "nw": st.nw,
@@ -130,8 +149,15 @@ def synthesize_hinf_controller(
 def synthesize_mu_controller(
     lep: LinearEquivalentParams | None = None,
     weights: Weights | str | None = None,
+    warm_start: bool = True,
 ) -> tuple[ControllerFile, dict]:
     """PALS-mu: D-K iteration on the uncertain plant, reduced; ``M K`` as a file.
+
+    ``warm_start``: the first K-step is PALS-H-inf's controller (nominal synthesis)
+    instead of an H-inf synthesis on the unscaled uncertain plant, so D-K starts
+    from that loop's D scales and keeps it if no scaled step beats it (the
+    best-iterate rule). On the default set a cold start ends at mu = 1.46, above
+    H-inf's 1.325 (docs/weights.md).
 
     Returns
     -------
@@ -145,9 +171,12 @@ def synthesize_mu_controller(
 
     lep = linear_equivalent() if lep is None else lep
     wts = resolve_weights(weights)
-    k, rep = synthesize_mu(lep, weights=wts)
-    p_nom, st_nom = generalized_plant(lep, uncertain=False, weights=wts)
-    k, resid = _residualize(k, p_nom, st_nom)
+    step = retrying_hinf_step
+    if warm_start:
+        p_nom, st_nom = generalized_plant(lep, uncertain=False, weights=wts)
+        k_h = _hinf_retrying(p_nom, st_nom, 1e-3)[0]
+        step = _warm_started(k_h)
+    k, rep = synthesize_mu(lep, weights=wts, hinf_step=step)
     mk = implemented_controller(k, wts)
     report = {
         "method": "D-K iteration: complex mu upper bound with D scales (Osborne + BFGS) on a "
@@ -157,9 +186,9 @@ def synthesize_mu_controller(
         "pole frequencies, and omega -> inf)",
         "mu": rep.as_dict(),
         "mu_peak": rep.mu_reduced,
+        "warm_start": bool(warm_start),
         "certificate": rep.certificate,
         "nominal_certificate": rep.nominal_certificate,
-        "fast_modes_residualized": resid,
         "order_K": int(k.nstates),
         "order_implemented": int(mk.nstates),
         "weights": wts.as_dict(),

@@ -309,11 +309,19 @@ def generalized_plant(
         name="P_unc" if uncertain else "P",
         check_unused=False,
     )
+    pb, pc, pd = np.asarray(p.B).copy(), np.asarray(p.C).copy(), np.asarray(p.D).copy()
+    if uncertain and wts.delta_scale != (1.0, 1.0, 1.0):
+        sc = np.concatenate([np.full(b.size, wts.delta_scale[i]) for i, b in enumerate(blocks)])
+        nd = sc.size
+        pc[:nd] *= sc[:, None]
+        pd[:nd] *= sc[:, None]
+        pb[:, :nd] /= sc[None, :]
+        pd[:, :nd] /= sc[None, :]
     p = ct.ss(
         p.A,
-        p.B,
-        p.C,
-        p.D,
+        pb,
+        pc,
+        pd,
         inputs=inplist,
         outputs=outlist,
         states=list(p.state_labels),
@@ -374,37 +382,3 @@ def implemented_controller(k: ct.StateSpace, weights: Weights | None = None) -> 
         name="MK",
     )
 
-
-def residualize_fast_modes(sys: ct.StateSpace, omega_max: float) -> ct.StateSpace:
-    """Replace the modes faster than ``omega_max`` (rad/s) by their static contribution.
-
-    The Riccati H-inf controllers of the shaped plants have a few modes at
-    ~1e4-6e4 rad/s (far above the 1 kHz control rate, where Tustin folds them
-    onto z ~ -1 and, with the 1 ms sensor delay, they chatter). Singular
-    perturbation of those modes (``x_f' = 0``) keeps the response below
-    ``omega_max`` to O(omega / |lambda_f|) and the DC gain exactly. Synthesis
-    checks the closed loop again with the result.
-    """
-    from scipy.linalg import schur, solve_sylvester
-
-    a, b, c, d = (np.asarray(m, dtype=float) for m in (sys.A, sys.B, sys.C, sys.D))
-    n = a.shape[0]
-    if n == 0:
-        return sys
-    t, z, ns = schur(a, output="real", sort=lambda re, im: np.hypot(re, im) <= omega_max)
-    if ns == n:
-        return sys
-    a11, a12, a22 = t[:ns, :ns], t[:ns, ns:], t[ns:, ns:]
-    # decouple: [I X; 0 I] with A11 X - X A22 + A12 = 0
-    x = solve_sylvester(a11, -a22, -a12)
-    bz, cz = z.T @ b, c @ z
-    b1 = bz[:ns] - x @ bz[ns:]
-    b2 = bz[ns:]
-    c1 = cz[:, :ns]
-    c2 = cz[:, ns:] + c1 @ x
-    a22inv_b2 = np.linalg.solve(a22, b2)
-    dr = d - c2 @ a22inv_b2
-    return ct.ss(
-        a11, b1, c1, dr, inputs=list(sys.input_labels), outputs=list(sys.output_labels),
-        name=sys.name,
-    )

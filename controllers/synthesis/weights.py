@@ -308,6 +308,13 @@ class Weights:
     """Measurement noise on the suspension deflections (m)."""
     noise_acc: float = 0.01
     """Measurement noise on z_s'' (m/s^2), theta'' and phi'' (rad/s^2)."""
+    delta_scale: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    """Constant scaling of the uncertainty channels (dM, dc_f, dc_r blocks):
+    ``z_Delta`` multiplied, ``w_Delta`` divided by it. It commutes with Delta,
+    so mu and every closed loop are unchanged; it only conditions the first,
+    unscaled D-K step and leaves the D fits a smaller range (the optimal D
+    scales of the default set's loops are ~1e-3 across 0.1-100 Hz: the Delta
+    channels are in N and N m)."""
     measurements: str = "paper"
     """Measurement set, a key of :data:`MEASUREMENT_SETS`."""
     actuator_lag: bool = False
@@ -325,9 +332,20 @@ class Weights:
         _num(self.tq_lowpass_hz, "tq_lowpass_hz", allow_zero=True)
         for n in _TF_FIELDS:
             v = getattr(self, n)
+            if isinstance(v, Mapping):
+                v = WeightTF.from_dict(v, n)
+                object.__setattr__(self, n, v)
             if not isinstance(v, WeightTF):
                 raise WeightsError(f"{n} must be a WeightTF, got {type(v).__name__}")
             v.validate(n)
+        ds = self.delta_scale
+        if isinstance(ds, list):
+            object.__setattr__(self, "delta_scale", tuple(ds))
+            ds = self.delta_scale
+        if not isinstance(ds, tuple) or len(ds) != 3:
+            raise WeightsError(f"delta_scale = {ds!r} must be 3 positive numbers (dM, dcf, dcr)")
+        for i, v in enumerate(ds):
+            _num(v, f"delta_scale[{i}]")
         if self.measurements not in MEASUREMENT_SETS:
             raise WeightsError(
                 f"measurements = {self.measurements!r} must be one of {sorted(MEASUREMENT_SETS)}"
@@ -410,14 +428,15 @@ def search_family(
         cmp=WeightTF(c_cmv * s, highpass_hz=hp_c, poles=lp5),
         cmr=WeightTF(0.45 * c_cmv * s, highpass_hz=hp_c, poles=lp5),
         noise_force_N=0.1,
+        delta_scale=(1e-3, 2e-3, 2e-3),
         measurements="no_dl_s",
         actuator_lag=True,
     )
 
 
-DEFAULT_SEARCH_POINT: dict[str, float] = {"c_cmv": 40.0, "c_td": 1000.0, "c_hop": 2.0}
+DEFAULT_SEARCH_POINT: dict[str, float] = {"c_cmv": 30.0, "c_td": 1000.0, "c_hop": 2.0}
 """The search's choice (tools/weight_search.py, docs/bench_weights.md)."""
-DEFAULT_GAMMA_SEARCH = 14.2
+DEFAULT_GAMMA_SEARCH = 12.8
 """gamma of that point before normalization (rounded); the default set divides every
 cost weight by it, so its gamma is ~1."""
 

@@ -1,0 +1,87 @@
+"""PALS-H-inf vs PALS-mu on the same uncertain plant: mu bounds, real-vertex worst case.
+
+For a weight set (default ``default``), PALS-H-inf (nominal synthesis) and
+PALS-mu (D-K) are synthesized as ``pals synth`` does, then on the same
+uncertain plant ``F_l(P_unc, K)``:
+
+* robust-performance mu over ``default_omega(160)`` (1e-4 ... 1e3 rad/s):
+  complex upper bound (D scales), mixed real/complex upper bound (AB13MD, D
+  and G scales), lower bound (complex power iteration / real-vertex search);
+* the nominal performance norm (delta = 0) and the worst performance norm over
+  the 27 real vertices delta_M, delta_cf, delta_cr in {-1, 0, 1} (AB13DD each;
+  a lower bound on the worst case over the box).
+
+Run::
+
+    .venv/bin/python tools/robustness_table.py [WEIGHTS]   # name or file; writes nothing
+"""
+
+from __future__ import annotations
+
+import itertools
+import sys
+import time
+
+import numpy as np
+
+from pals_mj.controllers.synthesis.dk import blocks_from_structure
+from pals_mj.controllers.synthesis.hinf import hinf_norm, lower_lft, single_threaded_blas
+from pals_mj.controllers.synthesis.linear_model import close_delta
+from pals_mj.controllers.synthesis.mu import default_omega, mu_analysis
+from pals_mj.controllers.synthesis.pipeline import (
+    synthesize_hinf_controller,
+    synthesize_mu_controller,
+)
+from pals_mj.controllers.synthesis.plant import generalized_plant
+from pals_mj.controllers.synthesis.weights import resolve_weights
+from pals_mj.vehicle.linear_equivalent import linear_equivalent
+
+
+def table(weights: str = "default") -> list[str]:
+    lep = linear_equivalent()
+    w = resolve_weights(weights)
+    lines = [
+        "| controller | weights | mu upper (complex) | mu upper (mixed) | mu lower "
+        "| at (rad/s) | nominal norm | worst vertex norm | worst vertex (dM, dcf, dcr) "
+        "| synthesis s | analysis s |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for kind in ("hinf", "mu"):
+        t1 = time.perf_counter()
+        syn = synthesize_hinf_controller if kind == "hinf" else synthesize_mu_controller
+        _cf, extra = syn(weights=w)
+        t_syn = time.perf_counter() - t1
+        k = extra["K"]
+        pu, st = generalized_plant(lep, uncertain=True, weights=w)
+        blocks = blocks_from_structure(st)
+        t0 = time.perf_counter()
+        with single_threaded_blas():
+            n = lower_lft(pu, k, st.nmeas, st.ncon)
+            om = default_omega(160)
+            rc = mu_analysis(n, blocks, om, method="complex")
+            rm = mu_analysis(n, blocks, om, method="mixed")
+            worst, arg = -1.0, None
+            nominal = None
+            for dv in itertools.product((-1.0, 0.0, 1.0), repeat=3):
+                dd = [dv[0]] * 3 + [dv[1]] * 2 + [dv[2]] * 2
+                g = close_delta(n, np.array(dd), st.n_delta)
+                if np.linalg.eigvals(np.asarray(g.A)).real.max() >= 0:
+                    v = float("inf")
+                else:
+                    v = hinf_norm(g)
+                if dv == (0.0, 0.0, 0.0):
+                    nominal = v
+                if v > worst:
+                    worst, arg = v, dv
+        dt = time.perf_counter() - t0
+        lines.append(
+            f"| {kind} | {w.name} | {rc.peak:.4g} | {rm.peak:.4g} | "
+            f"{max(rc.lower_peak, rm.lower_peak):.4g} | {rc.peak_omega:.3g} | {nominal:.4g} | "
+            f"{worst:.4g} | {tuple(int(x) for x in arg)} | {t_syn:.1f} | {dt:.0f} |"
+        )
+        print(lines[-1], flush=True)
+    return lines
+
+
+if __name__ == "__main__":
+    table(sys.argv[1] if len(sys.argv) > 1 else "default")
