@@ -1,0 +1,128 @@
+"""Weight sets as data: named sets, JSON/TOML files, validation, plant options, runtime."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+import numpy as np
+import pytest
+
+from pals_mj.cli import synth as cli_synth
+from pals_mj.controllers.io import load_controller
+from pals_mj.controllers.runtime.lti import LTIController
+from pals_mj.controllers.synthesis.hinf import hinf_synthesis
+from pals_mj.controllers.synthesis.plant import generalized_plant, measurement_names
+from pals_mj.controllers.synthesis.weights import (
+    DEFAULT_SEARCH_POINT,
+    Weights,
+    WeightsError,
+    WeightTF,
+    load_weights,
+    resolve_weights,
+    search_family,
+    weight_set,
+)
+from pals_mj.interface import Measurements
+from pals_mj.vehicle.linear_equivalent import linear_equivalent
+from pals_mj.vehicle.params import ActuatorParams
+
+
+def test_paper_set_is_the_dataclass_default_and_gives_the_recorded_gamma():
+    assert weight_set("paper") == Weights()
+    p, st = generalized_plant(linear_equivalent(), weights=weight_set("paper"))
+    assert (p.nstates, st.nmeas) == (42, 11)
+    _k, _cl, gamma, _rep = hinf_synthesis(p, st.nmeas, st.ncon)
+    assert gamma == pytest.approx(57.82, abs=0.01)
+
+
+def test_default_set_is_the_search_choice_normalized():
+    d = weight_set("default")
+    raw = search_family(**DEFAULT_SEARCH_POINT)
+    assert d.cmv.gain == pytest.approx(raw.cmv.gain / 12.8)
+    assert d.measurements == "no_dl_s" and d.actuator_lag
+    assert measurement_names(d.measurements) == (
+        "e_F_FL", "e_F_FR", "e_F_RL", "e_F_RR", "y_zdd_s", "y_thdd", "y_phdd")
+
+
+def test_weight_tf_factors_and_response():
+    w = WeightTF(2.0, zeros=((1.0,),), poles=((10.0, 0.5),), highpass_hz=(0.1,))
+    om = np.array([0.01, 1.0, 60.0])
+    s = 1j * om
+    ref = 2.0 * (s / (2 * np.pi) + 1) / ((s / (20 * np.pi)) ** 2 + s / (20 * np.pi) + 1)
+    ref *= s / (s + 0.2 * np.pi)
+    np.testing.assert_allclose(w.response(om), ref, rtol=1e-12)
+    np.testing.assert_allclose(np.asarray(w.ss()(s[1])).ravel()[0], ref[1], rtol=1e-9)
+    assert w.order == 3
+
+
+def test_json_and_toml_files_round_trip_and_take_a_base(tmp_path):
+    d = weight_set("default")
+    pj = tmp_path / "w.json"
+    pj.write_text(json.dumps(d.as_dict()))
+    assert load_weights(pj) == d
+    pt = tmp_path / "w.toml"
+    pt.write_text('base = "default"\nname = "mine"\n[cmv]\ngain = 3.0\n'
+                  'highpass_hz = [1.2, 1.2]\npoles = [[5.0, 0.3], [5.0, 0.3]]\n')
+    w = load_weights(pt)
+    assert w.name == "mine" and w.cmv.gain == 3.0 and w.td == d.td
+    assert resolve_weights(str(pt)) == w
+    assert resolve_weights("paper") == Weights()
+
+
+@pytest.mark.parametrize(
+    ("doc", "match"),
+    [
+        ({"w_ref": -1.0}, "w_ref"),
+        ({"cmv": {"gain": 1.0, "zeros": [[1.0], [2.0]]}}, "cmv: 2 zeros > 0 poles"),
+        ({"td": {"gain": 1.0, "poles": [[0.0]]}}, r"td.poles\[0\]\[0\]"),
+        ({"cmv": {"gain": 1.0, "shape": 2}}, "cmv: unknown key"),
+        ({"measurements": "all"}, "measurements"),
+        ({"frobnicate": 1}, "frobnicate"),
+        ({"delta_scale": [1.0, 0.0, 1.0]}, r"delta_scale\[1\]"),
+    ],
+)
+def test_validation_names_the_field(tmp_path, doc, match):
+    p = tmp_path / "bad.json"
+    p.write_text(json.dumps(doc))
+    with pytest.raises(WeightsError, match=match):
+        load_weights(p)
+
+
+def test_actuator_lag_bandwidth_comes_from_the_parameter_set():
+    lep = linear_equivalent()
+    assert lep.torque_bandwidth_Hz == ActuatorParams().torque_bandwidth_Hz
+    w = weight_set("paper").replace(actuator_lag=True)
+    p0, _ = generalized_plant(lep, weights=weight_set("paper"))
+    p1, _ = generalized_plant(lep, weights=w)
+    assert p1.nstates == p0.nstates + 4
+    poles = np.linalg.eigvals(np.asarray(p1.A))
+    assert np.min(np.abs(poles + 2 * np.pi * lep.torque_bandwidth_Hz)) < 1e-6
+
+
+def test_pals_synth_weights_file_and_an_old_11_input_file_still_runs(tmp_path):
+    # --weights FILE: the paper set from a file reproduces gamma 57.82 and 11 inputs
+    f = tmp_path / "paper.toml"
+    f.write_text('base = "paper"\n')
+    parser = argparse.ArgumentParser()
+    cli_synth.add_arguments(parser)
+    assert cli_synth.main(parser.parse_args(["--weights", str(f), "--out-dir",
+                                             str(tmp_path)])) == 0
+    cf = load_controller(tmp_path / "hinf.json")
+    assert cf.report["gamma"] == pytest.approx(57.82, abs=0.01)
+    assert cf.sys.ninputs == 11
+    # the runtime builds the measurement vector by the file's names
+    c = LTIController(cf.sys)
+    c.reset(1e-3)
+    m = Measurements(t=0.0, heave_acc=0.0, pitch_acc=0.0, roll_acc=0.0, pitch=0.0, roll=0.0,
+                     pitch_rate=0.0, roll_rate=0.0, heave_vel=0.0,
+                     susp_defl=np.full(4, 0.01), tire_defl=np.zeros(4),
+                     rocker_angle=np.zeros(4), rocker_torque=np.zeros(4),
+                     beta=np.full(4, 0.15), speed=0.0, lateral_acc=0.0, longitudinal_acc=0.0)
+    t = c.step(m)
+    assert t.shape == (4,) and np.all(np.isfinite(t))
+    # the shipped default file has 7 inputs; at rest every reading is zero: no torque
+    d = LTIController(load_controller(cli_synth._assets_dir() / "hinf.json").sys)
+    d.reset(1e-3)
+    assert d.input_names == measurement_names("no_dl_s")
+    assert np.all(d.step(m) == 0.0)
