@@ -154,7 +154,10 @@ def test_a_file_with_a_subset_of_measurements_gives_the_same_loop(tmp_path):
     # the dl_s inputs equals the full set with those columns zeroed.
     from pals_mj.controllers.io import ControllerFile, save_controller
 
-    cf = load_controller(controller_file_path("hinf"))
+    # An 11-input file (the paper set's H-inf; the shipped default has 7 inputs).
+    from pals_mj.controllers.synthesis.pipeline import synthesize_hinf_controller
+
+    cf = synthesize_hinf_controller(weights="paper")[0]
     mk = cf.sys
     names = list(mk.input_labels)
     keep = [n for n in names if not n.startswith("y_dl_s")][::-1]

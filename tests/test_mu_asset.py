@@ -19,9 +19,12 @@ def test_pals_synth_regenerates_the_shipped_mu(tmp_path):
     new = load_controller(tmp_path / "mu.json")
     assert_same_state_space(new, shipped, rtol=1e-7, atol_rel=1e-9)
     assert new.report["mu_peak"] == pytest.approx(shipped.report["mu_peak"], rel=1e-9)
-    # The D-K iteration lowered mu from the unscaled K-step, and the reduction kept it.
+    # D-K starts from PALS-H-inf's loop (warm start) and returns its best iterate:
+    # never above the start. On the default set no scaled K-step beats the start
+    # (docs/weights.md), so this is <=, not <; the reduction keeps it.
     mu = new.report["mu"]
-    assert min(mu["mu_peak"]) < mu["mu_peak"][0]
+    assert new.report["warm_start"]
+    assert min(mu["mu_peak"]) <= mu["mu_peak"][0]
     assert mu["mu_reduced"] <= mu["mu_full"] * 1.02
     assert mu["order_reduced"] <= 30
 

@@ -126,5 +126,7 @@ def test_errors():
         PIDAttitudeController("nope")
     with pytest.raises(ValueError, match="beta"):
         PIDAttitudeController().force_reference(_meas(beta=np.zeros(4)))
-    with pytest.raises(ValueError, match="inputs"):
+    with pytest.raises(ValueError, match="outputs"):
         LTIController(ct.ss(-1, 1, 1, 0))
+    with pytest.raises(ValueError, match="paper measurements"):
+        LTIController(ct.ss(-1, [[1.0] * 3], [[1.0]] * 4, 0))

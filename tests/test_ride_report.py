@@ -163,7 +163,10 @@ def test_static_stiffness_and_sag_of_a_simple_controller_equal_the_hand_values(l
 
 def test_report_builds_the_loop_from_the_controllers_measurement_names(lep):
     # A subset (no dl_s) in another order equals the full set with the dl_s columns zeroed.
-    mk = load_controller(controller_file_path("hinf")).sys
+    # An 11-input controller: the paper set's H-inf (the shipped default has 7 inputs).
+    from pals_mj.controllers.synthesis.pipeline import synthesize_hinf_controller
+
+    mk = synthesize_hinf_controller(weights="paper")[0].sys
     names = list(mk.input_labels)
     keep = [n for n in names if not n.startswith("y_dl_s")][::-1]
     cols = [names.index(n) for n in keep]
