@@ -89,8 +89,8 @@ CASES = [("mu", m) for m in MASSES] + [("hinf", 2700.0)]
 _XFAIL_4HZ = pytest.mark.xfail(
     strict=True, reason="4 Hz: ~7-9 dB reached, not 10 (docs/weights.md trade-off)"
 )
-_XFAIL_DLT = pytest.mark.xfail(strict=True, reason="front RMS dl_t 1.05-1.10x passive "
-                               "at 4 Hz gains near 9 dB (docs/weights.md trade-off)")
+_XFAIL_DLT = pytest.mark.xfail(strict=True, reason="front RMS dl_t 1.07-1.13x passive "
+                               "at 4 Hz gains of 8-9 dB (docs/weights.md trade-off)")
 
 
 @pytest.mark.parametrize("case", CASES, ids=[f"{c}-{m:.0f}" for c, m in CASES])
