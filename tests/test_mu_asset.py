@@ -26,7 +26,9 @@ def test_pals_synth_regenerates_the_shipped_mu(tmp_path):
     assert new.report["warm_start"]
     assert min(mu["mu_peak"]) <= mu["mu_peak"][0]
     assert mu["mu_reduced"] <= mu["mu_full"] * 1.02
-    assert mu["order_reduced"] <= 30
+    # The default set's plant has 83 states (the paper set's 42, where this bar was
+    # 30): the certified closed-loop reduction halves the order.
+    assert mu["order_reduced"] <= mu["order_full"] // 2
 
 
 def test_mu_schemes_build_from_the_shipped_file():
