@@ -131,6 +131,7 @@ def ride_response(
     *,
     delta: Sequence[float] = (0.0, 0.0, 0.0),
     actuator_lag: bool = True,
+    acc_delay_s: float = 0.0,
 ) -> RideResponse:
     """Closed-loop road responses of the linear car with ``controller`` (None: passive).
 
@@ -146,6 +147,9 @@ def ride_response(
         Normalized perturbation in [-1, 1] (dM = -1, 0, 1 are 2403, 2700, 2997 kg).
     actuator_lag : bool
         Include the actuator torque lag (as in the MuJoCo car).
+    acc_delay_s : float
+        Pure delay on the acceleration measurements (s); the MuJoCo car's
+        accelerometers are one physics step (1 ms) old.
     """
     f = np.asarray(f_hz, dtype=float)
     om = 2 * np.pi * f
@@ -173,16 +177,22 @@ def ride_response(
     )
     sy = np.zeros((len(names), 11))
     se = np.zeros((len(names), 4))
+    acc_rows = []
     for i, n in enumerate(names):
         if n.startswith("e_F_"):
             se[i, CORNERS.index(n[4:])] = -1.0
         elif n in car_names:
             sy[i, car_names.index(n)] = 1.0
+            if car_names.index(n) < 3:
+                acc_rows.append(i)
         else:
             raise ValueError(f"controller input {n!r} is not a known measurement")
     eye = np.eye(4)
     for j in range(nf):
         kj = k[j]
+        if acc_delay_s and acc_rows:
+            kj = kj.copy()
+            kj[:, acc_rows] *= np.exp(-1j * om[j] * acc_delay_s)
         # F = lag * K (Sy (gr zr + gf F) + Se F)  ->  (I - lag K (Sy gf + Se)) F = lag K Sy gr zr
         a = eye - lag[j] * kj @ (sy @ gf[j] + se)
         tf_f = np.linalg.solve(a, lag[j] * kj @ sy @ gr[j])  # F_RC per zr'
