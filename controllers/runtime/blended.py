@@ -7,6 +7,14 @@ measurements: the integrator of M makes the delivered force follow the
 reference at low frequency (the W_trk objective), while ``K`` adds the
 high-frequency ride and road-holding action. Its output is the total force
 demand, converted to rocker torques ``T = beta F`` and clipped at the limit.
+
+``reference="feedforward"`` (the default set's controllers, ``weights.blend``)
+adds the reference to the robust controller's demand as well: those controllers
+are designed to hold their own force at zero below 0.3 Hz (W_trk) and do not
+follow a reference there, so without it the PID's levelling is lost (measured:
+step-steer roll -5 % instead of -10 % or better, brake-in-turn pitch -14 %).
+The measurement is the same e_F = F^(L)* - F_RC, i.e. minus the robust
+controller's own delivered force.
 """
 
 from __future__ import annotations
@@ -31,16 +39,24 @@ class BlendedController:
         The H-inf or mu controller (``M K``).
     name : str, optional
         Controller name.
+    reference : {"tracked", "feedforward"}, optional
+        Default: the robust controller's ``blend`` attribute (from its file), else
+        ``"tracked"``.
     """
 
-    def __init__(self, pid: PIDAttitudeController, robust: LTIController, name: str = "pid-hinf"):
+    def __init__(self, pid: PIDAttitudeController, robust: LTIController, name: str = "pid-hinf",
+                 reference: str | None = None):
         if not isinstance(pid, PIDAttitudeController):
             raise TypeError(f"pid must be a PIDAttitudeController, got {type(pid).__name__}")
         if not isinstance(robust, LTIController):
             raise TypeError(f"robust must be an LTIController, got {type(robust).__name__}")
+        ref = getattr(robust, "blend", "tracked") if reference is None else reference
+        if ref not in ("tracked", "feedforward"):
+            raise ValueError(f"reference = {ref!r} must be 'tracked' or 'feedforward'")
         self.pid = pid
         self.robust = robust
         self.name = name
+        self.reference = ref
 
     def reset(self, control_period_s: float) -> None:
         """Reset both parts at the control period."""
@@ -50,4 +66,9 @@ class BlendedController:
     def step(self, meas: Measurements) -> np.ndarray:
         """Rocker torque demands (N m)."""
         f_ref = self.pid.force_reference(meas)
-        return self.robust.step_with_reference(meas, f_ref)
+        if self.reference == "tracked":
+            return self.robust.step_with_reference(meas, f_ref)
+        f = self.robust.force_demand(meas, f_ref) + np.asarray(f_ref, dtype=float)
+        t = np.asarray(meas.beta, dtype=float) * f
+        lim = self.robust.torque_limit_Nm
+        return np.clip(t, -lim, lim)

@@ -59,7 +59,9 @@ def _robust(kind: str, name: str, controller_dir, torque_limit_Nm: float) -> LTI
         cf = load_controller(p)
     except (ValueError, KeyError, TypeError) as e:
         raise ValueError(f"controller file {p}: {e}") from e
-    return LTIController(cf.sys, name=name, torque_limit_Nm=torque_limit_Nm)
+    ctrl = LTIController(cf.sys, name=name, torque_limit_Nm=torque_limit_Nm)
+    ctrl.blend = str((cf.report.get("weights") or {}).get("blend", "tracked"))
+    return ctrl
 
 
 def _import_user_module(name: str, mod_name: str):

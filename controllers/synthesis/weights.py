@@ -317,6 +317,14 @@ class Weights:
     channels are in N and N m)."""
     measurements: str = "paper"
     """Measurement set, a key of :data:`MEASUREMENT_SETS`."""
+    blend: str = "tracked"
+    """How the blended schemes (PID-H-inf, PID-mu) use this controller: ``tracked``
+    (the paper's fig1-11: the PID reference enters only through e_F and the
+    controller's integral action must make the force follow it) or
+    ``feedforward`` (the reference is also added to the controller's force
+    demand; the controller, designed to hold its own force at zero below
+    0.3 Hz, sees e_F = minus its own force). Recorded in the file's report and
+    read by the registry."""
     actuator_lag: bool = False
     """Put the first-order torque lag of the actuator chain (bandwidth
     ``LinearEquivalentParams.torque_bandwidth_Hz``, from ``ActuatorParams``)
@@ -350,6 +358,8 @@ class Weights:
             raise WeightsError(
                 f"measurements = {self.measurements!r} must be one of {sorted(MEASUREMENT_SETS)}"
             )
+        if self.blend not in ("tracked", "feedforward"):
+            raise WeightsError(f"blend = {self.blend!r} must be 'tracked' or 'feedforward'")
         if not isinstance(self.actuator_lag, bool):
             raise WeightsError(f"actuator_lag = {self.actuator_lag!r} must be true or false")
 
@@ -431,6 +441,7 @@ def search_family(
         delta_scale=(1e-3, 2e-3, 2e-3),
         measurements="no_dl_s",
         actuator_lag=True,
+        blend="feedforward",
     )
 
 
