@@ -4,7 +4,8 @@ voltage and I^2 t limits, and the battery power it draws (docs/actuator.md).
 Per corner, every physics step ``dt`` (the current loop runs ten times in it,
 10 kHz at 1 ms, as real drives do)::
 
-    T* (low-speed shaft)  ->  i_q* = T* / (1.5 p psi G)  clipped to +-I_lim(I^2 t)
+    T* (low-speed shaft) -> 25 Hz torque filter -> i_q* = T_f / (1.5 p psi G), clipped
+                            to +-I_lim (I^2 t; times eta_g when back-driven)
     PI (d and q, with back-EMF/cross-coupling feedforward)  ->  v_dq, |v| <= V_dc/sqrt(3)
     R-L windings with rotation, exact over each period ->  i_d, i_q
     T_motor = 1.5 p psi i_q ;  T_shaft = G T_motor eta^s ,  s = tanh(P_m / 1 W)
@@ -15,10 +16,13 @@ Per corner, every physics step ``dt`` (the current loop runs ten times in it,
 torque does not chatter as the rocker reverses. Back-driven, the current limit
 is scaled by ``eta_g`` so the shaft torque stays within the peak (and, after
 the I^2 t foldback, the continuous) rating. The PI gains cancel the
-winding pole (``K_p = L w_c``, ``K_i = R w_c``), so the small-signal torque loop
-is the first-order ``w_c / (s + w_c)`` of the paper's draft with
-``w_c = 2 pi torque_bandwidth_Hz``; it departs from it only at the voltage
-limit (high rocker speed) and the current limits. The I^2 t state
+winding pole (``K_p = L w_c``, ``K_i = R w_c``) at ``current_bandwidth_Hz``
+(500 Hz), behind a first-order filter of the demand at ``torque_bandwidth_Hz``
+(25 Hz): the small-signal torque loop is the paper's first-order 25 Hz lag,
+while the limits act within a fraction of a millisecond. It departs from the
+lag only at the voltage limit (high rocker speed) and the current limits; the
+output is held at the peak rating (any transient beyond it is booked as
+gearbox loss). The I^2 t state
 ``x' = (i_q^2 - x) / tau`` folds the current limit back from the peak to the
 continuous current while ``x`` exceeds the continuous current squared.
 
@@ -39,13 +43,15 @@ __all__ = ["PMSMDrive", "drive_constants"]
 
 # Parameter vector layout of the kernel.
 (_KT, _G, _P, _R, _L, _VMAX, _ETA_G, _ETA_C, _TAU, _IPK, _ICONT, _WC, _REGEN,
- _PSI) = range(14)
-N_PARAMS = 14
+ _PSI, _WF, _TPK) = range(16)
+N_PARAMS = 16
 # State rows per corner.
 _ID, _IQ, _XI_D, _XI_Q, _X2, _VD, _VQ, _TQ, _PB, _PCU = range(10)
 # Energy accounts per corner (J), since reset: battery, copper, converter, gearbox, shaft.
 _EB, _ECU, _ECONV, _EGEAR, _ESHAFT = range(10, 15)
-N_STATE = 15
+_TF = 15  # the filtered torque demand (N m)
+_WPREV, _STARTED = 16, 17  # rocker rate of the previous step (rad/s); 1 after the first step
+N_STATE = 18
 _P_SMOOTH_W = 1.0
 
 
@@ -61,7 +67,8 @@ def drive_constants(p: ActuatorParams) -> dict[str, float]:
         "peak_current_A": m.peak_current_A,
         "continuous_current_A": p.continuous_torque_Nm / (kt * p.gear_ratio),
         "phase_voltage_limit_V": m.bus_voltage_V / math.sqrt(3.0),
-        "current_bandwidth_rad_s": 2.0 * math.pi * p.torque_bandwidth_Hz,
+        "current_bandwidth_rad_s": 2.0 * math.pi * m.current_bandwidth_Hz,
+        "torque_filter_rad_s": 2.0 * math.pi * p.torque_bandwidth_Hz,
     }
 
 
@@ -83,6 +90,8 @@ def _param_vector(p: ActuatorParams) -> np.ndarray:
     v[_WC] = c["current_bandwidth_rad_s"]
     v[_REGEN] = 1.0 if m.regenerative else 0.0
     v[_PSI] = c["flux_linkage_Wb"]
+    v[_WF] = c["torque_filter_rad_s"]
+    v[_TPK] = p.peak_torque_Nm
     return v
 
 
@@ -96,7 +105,14 @@ def _drive_step(P, S, demand, rocker_rate, dt, n_sub, torque_out):
     kp, ki = L * wc, R * wc
     h = dt / n_sub
     for i in range(4):
-        w_m = rocker_rate[i] * G  # motor shaft speed (rad/s)
+        # MuJoCo's semi-implicit step moves the rocker with its end-of-step velocity:
+        # the drive works against that, predicted linearly from the last two rates
+        w_r = rocker_rate[i]
+        if S[i, _STARTED] > 0.0:
+            w_r = 2.0 * rocker_rate[i] - S[i, _WPREV]
+        S[i, _WPREV] = rocker_rate[i]
+        S[i, _STARTED] = 1.0
+        w_m = w_r * G  # motor shaft speed (rad/s)
         w_e = pp * w_m  # electrical speed (rad/s)
         # windings in complex d-q form: di/dt = -(R/L + j w_e) i + (v - j w_e psi) / L,
         # exact over each current-loop period for the held voltage
@@ -104,7 +120,9 @@ def _drive_step(P, S, demand, rocker_rate, dt, n_sub, torque_out):
         decay = np.exp(-lam * h)
         zin = complex(R, w_e * L)
         ilim = P[_IPK] if S[i, _X2] < P[_ICONT] * P[_ICONT] else P[_ICONT]
-        iq_ref = demand[i] / (kt * G)
+        # the torque demand through the 25 Hz torque filter (exact for a held demand)
+        S[i, _TF] += (demand[i] - S[i, _TF]) * (1.0 - math.exp(-P[_WF] * dt))
+        iq_ref = S[i, _TF] / (kt * G)
         # back-driven, the load sees G T_motor / eta_g: the current limit takes eta_g
         # so that the shaft torque stays inside the actuator's rating
         sp = math.tanh(kt * iq_ref * w_m / _P_SMOOTH_W)
@@ -146,6 +164,13 @@ def _drive_step(P, S, demand, rocker_rate, dt, n_sub, torque_out):
         t_m = kt * iq
         s = math.tanh(t_m * w_m / _P_SMOOTH_W)
         t_shaft = G * t_m * eta_g**s
+        clip = 0.0  # the output is held at its rating; what a transient asks beyond it
+        if t_shaft > P[_TPK]:  # is lost in the gearbox (sub-millisecond with the fast loop)
+            clip = t_shaft - P[_TPK]
+            t_shaft = P[_TPK]
+        elif t_shaft < -P[_TPK]:
+            clip = t_shaft + P[_TPK]
+            t_shaft = -P[_TPK]
         if p_el >= 0.0:
             pb = p_el / eta_c
         else:
@@ -156,8 +181,9 @@ def _drive_step(P, S, demand, rocker_rate, dt, n_sub, torque_out):
         S[i, _EB] += pb * dt
         S[i, _ECU] += p_cu * dt
         S[i, _ECONV] += (pb - p_el) * dt
-        S[i, _EGEAR] += p_m * (1.0 - eta_s) * dt
-        S[i, _ESHAFT] += p_m * eta_s * dt
+        p_clip = clip * w_r
+        S[i, _EGEAR] += (p_m * (1.0 - eta_s) + p_clip) * dt
+        S[i, _ESHAFT] += (p_m * eta_s - p_clip) * dt
         S[i, _X2] += (iq * iq - S[i, _X2]) * (1.0 - math.exp(-dt / P[_TAU]))
         S[i, _VD], S[i, _VQ] = vd, vq
         S[i, _TQ], S[i, _PB], S[i, _PCU] = t_shaft, pb, p_cu

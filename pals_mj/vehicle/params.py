@@ -174,8 +174,8 @@ class PMSMParams:
     A surface-mounted PMSM (L_d = L_q) on a 48 V bus, sized so that the peak
     low-speed-shaft torque of :class:`ActuatorParams` needs :attr:`peak_current_A`
     through the gearbox: ``T = 1.5 p psi_m G eta i_q``. Zero d-axis current
-    control with PI current loops tuned by pole-zero cancellation to the
-    actuator's torque bandwidth (the paper's 25 Hz torque loop).
+    control; PI current loops at :attr:`current_bandwidth_Hz` behind a torque
+    filter at the actuator's torque bandwidth (the paper's 25 Hz torque loop).
     """
 
     pole_pairs: int = 4
@@ -197,6 +197,10 @@ class PMSMParams:
     continuous current squared the current limit folds back to continuous."""
     regenerative: bool = True
     """Whether the supply takes power back (False: battery power clipped at 0)."""
+    current_bandwidth_Hz: float = 500.0
+    """Bandwidth of the PI current loops (Hz), typical of a servo drive; the torque
+    demand reaches them through a first-order filter at the actuator's
+    ``torque_bandwidth_Hz`` (the paper's 25 Hz torque loop)."""
 
     def __post_init__(self) -> None:
         if not (isinstance(self.pole_pairs, int) and 1 <= self.pole_pairs <= 50):
@@ -208,6 +212,7 @@ class PMSMParams:
         check_range("gearbox_efficiency", self.gearbox_efficiency, 0.3, 1.0)
         check_range("converter_efficiency", self.converter_efficiency, 0.3, 1.0)
         check_range("thermal_time_constant_s", self.thermal_time_constant_s, 0.1, 3600.0)
+        check_range("current_bandwidth_Hz", self.current_bandwidth_Hz, 1.0, 2000.0)
         if not isinstance(self.regenerative, bool):
             raise ParameterError(f"regenerative = {self.regenerative!r} must be True or False")
 
