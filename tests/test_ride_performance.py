@@ -3,9 +3,10 @@
 Class C at 100 km/h, 30 s, road seeds 0, 1, 2 (PSDs averaged over the seeds,
 Welch 4 s Hann segments); bump 0.05 x 2 m at 20 km/h. Figures are measured, not
 stored: every assertion recomputes them from fresh runs (module fixtures share
-the runs). Bars the shipped controllers do not reach are marked ``xfail``
-(strict) with the reason and the trade-off documented in docs/weights.md --
-the bar is never lowered.
+the runs). Where the shipped controllers miss a bar, what they deliver is a
+hard floor and the bar itself a strict ``xfail`` (it must fail today; an XPASS
+fails the suite) with the reason and the trade-off in docs/weights.md -- the
+bar is never lowered.
 """
 
 from __future__ import annotations
@@ -83,21 +84,27 @@ def _band_db(fig_c, fig_p, lo=3.5, hi=4.5) -> float:
 
 CASES = [("mu", m) for m in MASSES] + [("hinf", 2700.0)]
 
-# Measured with the shipped default set (docs/weights.md): the 4 Hz bar and the
-# tire-deflection bar are not met together in this weight family; the weight
-# search's trade-off curve is in docs/bench_weights.md.
-_XFAIL_4HZ = pytest.mark.xfail(
-    strict=True, reason="4 Hz: ~7-9 dB reached, not 10 (docs/weights.md trade-off)"
-)
-_XFAIL_DLT = pytest.mark.xfail(strict=True, reason="front RMS dl_t 1.07-1.13x passive "
-                               "at 4 Hz gains of 8-9 dB (docs/weights.md trade-off)")
+# Two kinds of assertion where the shipped controllers miss the issue's bar
+# (docs/weights.md, the trade-off curve in docs/bench_weights.md):
+# * what they deliver, as a hard floor a regression fails (measured with margin);
+# * the issue's bar itself, kept as a strict xfail: it must fail today, and the
+#   day a design reaches it the XPASS fails the suite until the docs say so.
+DELIVERED_4HZ_DB = 7.0  # measured 7.7 (mu, 2997 kg) ... 8.8 (mu, 2403 kg)
+DELIVERED_DLT_RATIO = 1.16  # measured worst corner 1.13 (front, 2403 kg)
+DELIVERED_LINEAR_DB = 1.5  # measured worst band 1.15 dB (4-5 Hz)
 
 
 @pytest.mark.parametrize("case", CASES, ids=[f"{c}-{m:.0f}" for c, m in CASES])
-def test_4hz_band_at_least_10_db_below_passive(road, case, request):
+def test_4hz_band_delivered(road, case):
     db = _band_db(road[case], road[("passive", case[1])])
-    if db < 10.0:
-        request.applymarker(_XFAIL_4HZ)
+    assert db >= DELIVERED_4HZ_DB, f"{case}: 3.5-4.5 Hz z_s'' PSD only {db:.2f} dB below passive"
+
+
+@pytest.mark.xfail(strict=True, reason="issue 9's bar: ~7.7-8.8 dB reached, not 10 "
+                   "(docs/weights.md trade-off)")
+@pytest.mark.parametrize("case", CASES, ids=[f"{c}-{m:.0f}" for c, m in CASES])
+def test_4hz_band_at_least_10_db_below_passive(road, case):
+    db = _band_db(road[case], road[("passive", case[1])])
     assert db >= 10.0, f"{case}: 3.5-4.5 Hz z_s'' PSD only {db:.2f} dB below passive"
 
 
@@ -107,11 +114,21 @@ def test_rms_heave_acc_at_least_30_percent_below_passive(road, case):
     assert np.all(ratio <= 0.70), f"{case}: RMS z_s'' / passive per seed {np.round(ratio, 3)}"
 
 
+def _dlt_ratio(road, case) -> np.ndarray:
+    return road[case]["dlt"].mean(axis=0) / road[("passive", case[1])]["dlt"].mean(axis=0)
+
+
 @pytest.mark.parametrize("case", CASES, ids=[f"{c}-{m:.0f}" for c, m in CASES])
-def test_rms_tire_deflection_within_5_percent_of_passive(road, case, request):
-    ratio = road[case]["dlt"].mean(axis=0) / road[("passive", case[1])]["dlt"].mean(axis=0)
-    if ratio.max() > 1.05:
-        request.applymarker(_XFAIL_DLT)
+def test_rms_tire_deflection_delivered(road, case):
+    ratio = _dlt_ratio(road, case)
+    assert ratio.max() <= DELIVERED_DLT_RATIO, f"{case}: RMS dl_t / passive {np.round(ratio, 3)}"
+
+
+@pytest.mark.xfail(strict=True, reason="issue 9's bar: front RMS dl_t 1.07-1.13x passive at "
+                   "4 Hz gains of 8-9 dB (docs/weights.md trade-off)")
+@pytest.mark.parametrize("case", CASES, ids=[f"{c}-{m:.0f}" for c, m in CASES])
+def test_rms_tire_deflection_within_5_percent_of_passive(road, case):
+    ratio = _dlt_ratio(road, case)
     assert ratio.max() <= 1.05, f"{case}: RMS dl_t / passive per corner {np.round(ratio, 3)}"
 
 
@@ -122,12 +139,9 @@ def test_saturation_under_1_percent_and_no_bump_stop(road, case):
     assert fig["margin"] > 0.0, f"{case}: lower arm reached its bump stop"
 
 
-def test_linear_prediction_matches_mujoco_1_to_10_hz(road, request):
-    """The reduction vs passive in 1-Hz bands, linear loop vs MuJoCo (PALS-mu, 2700 kg).
-
-    Measured: within 0.25 dB except around the controlled loop's 4-5 Hz notch
-    (linear 11.5 dB, MuJoCo 10.4 dB below passive there) and at 1-2 Hz (~1 dB).
-    """
+def _linear_vs_mujoco(road) -> tuple[float, int]:
+    """Worst 1-Hz band (1-10 Hz) difference of the reduction vs passive, linear loop vs
+    MuJoCo (PALS-mu, 2700 kg), dB, and where."""
     lep = linear_equivalent()
     k = load_controller(controller_file_path("mu")).sys
     f = np.linspace(0.5, 12.0, 1151)
@@ -142,10 +156,20 @@ def test_linear_prediction_matches_mujoco_1_to_10_hz(road, request):
         mj = 10 * np.log10(mc["psd"][bm].mean() / mp["psd"][bm].mean())
         if abs(lin - mj) > worst:
             worst, at = abs(lin - mj), lo
-    if worst > 1.0:
-        request.applymarker(pytest.mark.xfail(
-            strict=True, reason=f"linear vs MuJoCo {worst:.2f} dB at {at}-{at + 1} Hz (the "
-            "4-5 Hz notch of the controlled loop; docs/weights.md)"))
+    return worst, at
+
+
+def test_linear_prediction_delivered(road):
+    """Measured: within 0.25 dB except around the controlled loop's 4-5 Hz notch
+    (linear 11.5 dB, MuJoCo 10.4 dB below passive there) and at 1-2 Hz (~1 dB)."""
+    worst, at = _linear_vs_mujoco(road)
+    assert worst <= DELIVERED_LINEAR_DB, f"linear vs MuJoCo {worst:.2f} dB at {at}-{at + 1} Hz"
+
+
+@pytest.mark.xfail(strict=True, reason="issue 9's bar: linear vs MuJoCo 1.15 dB at 4-5 Hz "
+                   "(the 4-5 Hz notch of the controlled loop; docs/weights.md)")
+def test_linear_prediction_matches_mujoco_1_to_10_hz(road):
+    worst, at = _linear_vs_mujoco(road)
     assert worst <= 1.0, f"linear vs MuJoCo differ by {worst:.2f} dB at {at}-{at + 1} Hz"
 
 
