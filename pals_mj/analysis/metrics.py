@@ -1,13 +1,49 @@
-"""Run metrics: RMS, peak-to-peak, Welch PSD and its value at 4 Hz (paper Sec. IV)."""
+"""Run metrics, computed once (paper Sec. IV; definitions in docs/batch.md).
+
+* :func:`rms`, :func:`peak_to_peak`;
+* :func:`welch_psd`: one-sided Welch PSD (units^2/Hz), Hann window, segments of
+  ``segment_s`` = 4 s (0.25 Hz bins; the whole record if shorter), 50 % overlap,
+  mean of the segment periodograms, each segment's mean removed;
+* :func:`psd_at` (linear interpolation between bins, 4 Hz by default),
+  :func:`band_mean_psd` (mean of the bins in [f_lo, f_hi], 3.5-4.5 Hz),
+  :func:`band_rms` (sqrt of the PSD integrated over [f_lo, f_hi], 1-8 Hz);
+* :func:`improvement_pct`, :func:`improvement_db` over the passive car;
+* ISO 2631-1 a_w with W_k / W_d (:mod:`pals_mj.analysis.iso2631`);
+* :func:`run_metrics`: one run's metrics as a flat row (name -> float) for a
+  batch table; :func:`add_improvements` adds the improvement over passive to
+  the rows of a table.
+
+:func:`summary` (``metrics.json`` of ``pals run``) is kept as it was.
+"""
 
 from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Sequence
 
 import numpy as np
 from scipy import signal
 
+from pals_mj.analysis import iso2631
 from pals_mj.vehicle.params import CORNERS
 
-__all__ = ["rms", "peak_to_peak", "welch_psd", "psd_at", "summary"]
+__all__ = [
+    "WELCH_SEGMENT_S", "PSD_FREQ_HZ", "PSD_BAND_HZ", "RMS_BAND_HZ", "SATURATION_TOL",
+    "IMPROVEMENT_METRICS",
+    "rms", "peak_to_peak", "welch_psd", "psd_at", "band_mean_psd", "band_rms",
+    "improvement_pct", "improvement_db", "saturation_fraction", "run_metrics",
+    "add_improvements", "summary",
+]
+
+#: Welch segment length (s): Hann windows, 50 % overlap, mean averaging.
+WELCH_SEGMENT_S = 4.0
+#: The paper's comparison frequency (Hz) and the band around it (Hz).
+PSD_FREQ_HZ = 4.0
+PSD_BAND_HZ = (3.5, 4.5)
+#: Band of the band-limited r.m.s. (Hz): the ride band.
+RMS_BAND_HZ = (1.0, 8.0)
+#: A torque demand counts as saturated at |T| >= (1 - SATURATION_TOL) * limit.
+SATURATION_TOL = 1e-3
 
 
 def rms(x: np.ndarray) -> float:
@@ -19,17 +55,172 @@ def peak_to_peak(x: np.ndarray) -> float:
     return float(np.ptp(np.asarray(x, float)))
 
 
-def welch_psd(x: np.ndarray, dt: float, segment_s: float = 4.0):
-    """One-sided Welch PSD (units^2/Hz) with Hann windows of ``segment_s`` seconds."""
+def welch_psd(x: np.ndarray, dt: float, segment_s: float = WELCH_SEGMENT_S):
+    """One-sided Welch PSD (units^2/Hz): Hann windows of ``segment_s`` seconds (the whole
+    record if shorter), 50 % overlap, mean of the periodograms, constant detrend.
+
+    Returns ``(f, p)``.
+    """
     x = np.asarray(x, float)
     nper = min(len(x), max(16, int(round(segment_s / dt))))
-    return signal.welch(x, fs=1.0 / dt, nperseg=nper, detrend="constant")
+    return signal.welch(x, fs=1.0 / dt, window="hann", nperseg=nper, noverlap=nper // 2,
+                        detrend="constant", scaling="density", average="mean")
 
 
-def psd_at(x: np.ndarray, dt: float, f_hz: float = 4.0, segment_s: float = 4.0) -> float:
+def psd_at(x: np.ndarray, dt: float, f_hz: float = PSD_FREQ_HZ,
+           segment_s: float = WELCH_SEGMENT_S) -> float:
     """Welch PSD interpolated at ``f_hz``."""
     f, p = welch_psd(x, dt, segment_s)
     return float(np.interp(f_hz, f, p))
+
+
+def _band(f, lo, hi):
+    m = (f >= lo - 1e-12) & (f <= hi + 1e-12)
+    if not m.any():
+        raise ValueError(f"no PSD bin in [{lo}, {hi}] Hz (resolution {f[1] - f[0]:.3g} Hz)")
+    return m
+
+
+def band_mean_psd(x: np.ndarray, dt: float, band_hz: Sequence[float] = PSD_BAND_HZ,
+                  segment_s: float = WELCH_SEGMENT_S) -> float:
+    """Mean of the Welch PSD bins with f in ``band_hz`` (units^2/Hz)."""
+    f, p = welch_psd(x, dt, segment_s)
+    return float(np.mean(p[_band(f, *band_hz)]))
+
+
+def band_rms(x: np.ndarray, dt: float, band_hz: Sequence[float] = RMS_BAND_HZ,
+             segment_s: float = WELCH_SEGMENT_S) -> float:
+    """R.m.s. in a band: sqrt(sum of the Welch PSD bins in ``band_hz`` times the bin width)."""
+    f, p = welch_psd(x, dt, segment_s)
+    return float(math.sqrt(np.sum(p[_band(f, *band_hz)]) * (f[1] - f[0])))
+
+
+def improvement_pct(value: float, passive: float) -> float:
+    """Reduction against the passive car, % (positive = better): 100 (1 - value/passive)."""
+    if not passive:
+        return float("nan")
+    return float(100.0 * (1.0 - value / passive))
+
+
+def improvement_db(value: float, passive: float, *, power: bool) -> float:
+    """Reduction in dB (positive = better): 10 log10(passive/value) for a power quantity
+    (a PSD), 20 log10(passive/value) for an amplitude (r.m.s., peak-to-peak)."""
+    if not (value > 0 and passive > 0):
+        return float("nan")
+    return float((10.0 if power else 20.0) * math.log10(passive / value))
+
+
+def saturation_fraction(torque: np.ndarray, limit_Nm: float) -> float:
+    """Fraction of samples with |torque| at the limit (within :data:`SATURATION_TOL`)."""
+    torque = np.abs(np.asarray(torque, float))
+    return float(np.mean(torque >= (1.0 - SATURATION_TOL) * limit_Nm)) if torque.size else 0.0
+
+
+_RIDE_SIGNALS = ("heave_acc", "pitch_acc", "roll_acc")
+_ANGLES = ("pitch", "roll")
+
+
+def run_metrics(signals: dict[str, np.ndarray], *, torque_limit_Nm: float) -> dict[str, float]:
+    """One run's metrics as a flat row (metric name -> float); names in docs/batch.md.
+
+    ``torque_limit_Nm``: the rocker torque limit of the run's parameter set
+    (``VehicleParams().actuator.peak_torque_Nm``), for the saturation fraction.
+    """
+    t = np.asarray(signals["t"], float)
+    dt = float(t[1] - t[0]) if len(t) > 1 else float("nan")
+    row: dict[str, float] = {"duration_s": float(t[-1] - t[0]) if len(t) else 0.0}
+    spectral = len(t) > 64
+    for k in _RIDE_SIGNALS + _ANGLES:
+        x = signals[k]
+        row[f"{k}_rms"] = rms(x)
+        row[f"{k}_p2p"] = peak_to_peak(x)
+        if spectral:
+            row[f"{k}_psd4hz"] = psd_at(x, dt)
+            row[f"{k}_psd_band"] = band_mean_psd(x, dt)
+            row[f"{k}_rms_1_8hz"] = band_rms(x, dt)
+    for k in _ANGLES:
+        x = np.asarray(signals[k], float)
+        row[f"{k}_mean"] = float(np.mean(x))
+        row[f"{k}_maxabs"] = float(np.max(np.abs(x)))
+    if spectral and 1.0 / dt > 200.0:
+        awz = iso2631.a_w(signals["heave_acc"], dt, "Wk")
+        awx = iso2631.a_w(signals["longitudinal_acc"], dt, "Wd")
+        awy = iso2631.a_w(signals["lateral_acc"], dt, "Wd")
+        row.update(heave_acc_aw_wk=awz, longitudinal_acc_aw_wd=awx, lateral_acc_aw_wd=awy,
+                   a_v_comfort=iso2631.vibration_total(awx, awy, awz))
+    for k in ("tire_defl", "susp_defl"):
+        for i, c in enumerate(CORNERS):
+            row[f"{k}_{c}_rms"] = rms(signals[k][:, i])
+            row[f"{k}_{c}_p2p"] = peak_to_peak(signals[k][:, i])
+    tq = np.asarray(signals["rocker_torque"], float)
+    dem = np.asarray(signals["torque_demand"], float)
+    for i, c in enumerate(CORNERS):
+        row[f"rocker_torque_{c}_rms"] = rms(tq[:, i])
+        row[f"rocker_torque_{c}_maxabs"] = float(np.max(np.abs(tq[:, i])))
+        row[f"torque_sat_frac_{c}"] = saturation_fraction(dem[:, i], torque_limit_Nm)
+        row[f"tire_load_{c}_min"] = float(np.min(signals["tire_load"][:, i]))
+    row["rocker_torque_rms"] = rms(tq)
+    row["torque_sat_frac"] = saturation_fraction(np.max(np.abs(dem), axis=1), torque_limit_Nm) \
+        if dem.size else 0.0
+    if len(t) > 1:
+        # Mechanical rocker power: sum over corners of T * d(rocker angle)/dt (W).
+        omega = np.gradient(np.asarray(signals["rocker_angle"], float), t, axis=0)
+        p = np.sum(tq * omega, axis=1)
+        row.update(rocker_power_rms_W=rms(p), rocker_power_mean_W=float(np.mean(p)),
+                   rocker_power_peak_W=float(np.max(np.abs(p))),
+                   rocker_energy_J=float(np.trapezoid(p, t)))
+        if "battery_power" in signals:
+            pb = np.asarray(signals["battery_power"], float)
+            row.update(battery_power_rms_W=rms(pb), battery_power_mean_W=float(np.mean(pb)),
+                       battery_power_peak_W=float(np.max(np.abs(pb))),
+                       battery_energy_J=float(np.trapezoid(pb, t)))
+    row["loop_gap_max_m"] = float(np.max(signals["loop_gap"]))
+    row["min_tire_load_N"] = float(np.min(signals["tire_load"]))
+    return row
+
+
+#: Metrics compared with the passive car, and whether each is a power quantity (dB = 10 log)
+#: or an amplitude (dB = 20 log).
+IMPROVEMENT_METRICS: dict[str, bool] = {
+    **{f"{k}_{m}": m.startswith("psd") for k in _RIDE_SIGNALS
+       for m in ("rms", "p2p", "psd4hz", "psd_band", "rms_1_8hz")},
+    "heave_acc_aw_wk": False,
+    "a_v_comfort": False,
+    **{f"{k}_{m}": False for k in _ANGLES for m in ("rms", "p2p", "maxabs")},
+    **{f"tire_defl_{c}_{m}": False for c in CORNERS for m in ("rms", "p2p")},
+}
+
+
+def add_improvements(rows: Iterable[dict], *, scheme_key: str = "controller",
+                     ignore: Sequence[str] = ("controller", "controller_dir"),
+                     case_keys: Sequence[str] | None = None,
+                     passive: str = "passive") -> list[dict]:
+    """Add ``<metric>_impr_pct`` and ``<metric>_impr_db`` to each row, against the passive
+    row of the same case.
+
+    A case is the row's values at ``case_keys`` (default: the keys beginning
+    ``sc_``, the scenario fields, less those in ``ignore``). Rows with no
+    passive row of their case get NaN.
+    """
+    rows = [dict(r) for r in rows]
+    if case_keys is None:
+        keys = sorted({k for r in rows for k in r if k.startswith("sc_")})
+        case_keys = [k for k in keys if k[3:] not in ignore]
+
+    def case(r):
+        return tuple(r.get(k) for k in case_keys)
+
+    base = {case(r): r for r in rows if r.get(f"sc_{scheme_key}", r.get(scheme_key)) == passive
+            and r.get("status", "ok") == "ok"}
+    for r in rows:
+        p = base.get(case(r))
+        for m, power in IMPROVEMENT_METRICS.items():
+            v = r.get(m)
+            ref = p.get(m) if p is not None else None
+            ok = isinstance(v, float) and isinstance(ref, float)
+            r[f"{m}_impr_pct"] = improvement_pct(v, ref) if ok else float("nan")
+            r[f"{m}_impr_db"] = improvement_db(v, ref, power=power) if ok else float("nan")
+    return rows
 
 
 def summary(signals: dict[str, np.ndarray]) -> dict:

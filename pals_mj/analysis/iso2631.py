@@ -1,0 +1,142 @@
+"""ISO 2631-1:1997 frequency weightings W_k (vertical) and W_d (horizontal), and a_w.
+
+The weightings are the standard's filter definitions (Annex A), each a product of
+
+* band limiting: a 2nd-order Butterworth high-pass at f1 = 0.4 Hz and low-pass
+  at f2 = 100 Hz (Q1 = Q2 = 1/sqrt(2));
+* the acceleration-velocity transition
+  ``H_t(s) = (1 + s/w3) / (1 + s/(Q4 w4) + s^2/w4^2)``;
+* the upward step (W_k only)
+  ``H_s(s) = (s^2 + s w5/Q5 + w5^2) / (s^2 + s w6/Q6 + w6^2)``
+  (gain (f5/f6)^2 at low frequency, 1 at high frequency).
+
+=========  =====  =====  =====  =====  =====  =====  =====  =====
+weighting  f1 Hz  f2 Hz  f3 Hz  f4 Hz  Q4     f5 Hz  Q5     f6 Hz / Q6
+=========  =====  =====  =====  =====  =====  =====  =====  =====
+W_k        0.4    100    12.5   12.5   0.63   2.37   0.91   3.35 / 0.91
+W_d        0.4    100    2.0    2.0    0.63   --     --     --
+=========  =====  =====  =====  =====  =====  =====  =====  =====
+
+:func:`response` is the analog (exact) frequency response; it reproduces the
+standard's Table 3 at the exact one-third-octave frequencies 10^(x/10) Hz to
+the table's three digits (``tests/test_metrics.py`` holds it to the table).
+:func:`weight` filters a sampled signal causally with the digital version
+(bilinear transform of each stage, its corner frequencies pre-warped), and
+:func:`a_w` is the r.m.s. of the weighted signal (ISO 2631-1 eq. 1, the basic
+evaluation method), in the signal's units.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import signal
+
+__all__ = ["Weighting", "WEIGHTINGS", "response", "weighting_sos", "weight", "a_w",
+           "vibration_total"]
+
+
+@dataclass(frozen=True)
+class Weighting:
+    """Parameters of one ISO 2631-1 weighting (Annex A, Table A.1)."""
+
+    name: str
+    f1: float = 0.4
+    f2: float = 100.0
+    f3: float = math.inf
+    f4: float = math.inf
+    q4: float = 0.63
+    f5: float | None = None
+    q5: float | None = None
+    f6: float | None = None
+    q6: float | None = None
+
+
+WEIGHTINGS: dict[str, Weighting] = {
+    "Wk": Weighting("Wk", f3=12.5, f4=12.5, q4=0.63, f5=2.37, q5=0.91, f6=3.35, q6=0.91),
+    "Wd": Weighting("Wd", f3=2.0, f4=2.0, q4=0.63),
+}
+
+_Q_BUTTER = 1.0 / math.sqrt(2.0)
+
+
+def _get(kind: str | Weighting) -> Weighting:
+    if isinstance(kind, Weighting):
+        return kind
+    try:
+        return WEIGHTINGS[kind]
+    except KeyError:
+        raise ValueError(f"weighting {kind!r} must be one of {', '.join(WEIGHTINGS)}") from None
+
+
+def _stages(w: Weighting, warp=lambda f: 2.0 * math.pi * f):
+    """The weighting's stages as analog (b, a) polynomials in s (highest power first)."""
+    w1, w2 = warp(w.f1), warp(w.f2)
+    stages = [
+        ([1.0, 0.0, 0.0], [1.0, w1 / _Q_BUTTER, w1 * w1]),  # high-pass
+        ([w2 * w2], [1.0, w2 / _Q_BUTTER, w2 * w2]),  # low-pass
+    ]
+    if math.isfinite(w.f3):
+        w3, w4 = warp(w.f3), warp(w.f4)
+        # (1 + s/w3) / (1 + s/(Q4 w4) + s^2/w4^2), multiplied through by w4^2
+        stages.append(([w4 * w4 / w3, w4 * w4], [1.0, w4 / w.q4, w4 * w4]))
+    if w.f5 is not None:
+        w5, w6 = warp(w.f5), warp(w.f6)
+        stages.append(([1.0, w5 / w.q5, w5 * w5], [1.0, w6 / w.q6, w6 * w6]))
+    return stages
+
+
+def response(f_hz, kind: str | Weighting = "Wk") -> np.ndarray:
+    """Complex analog frequency response of the weighting at ``f_hz`` (Hz)."""
+    s = 2j * np.pi * np.asarray(f_hz, float)
+    h = np.ones_like(s)
+    for b, a in _stages(_get(kind)):
+        h = h * np.polyval(b, s) / np.polyval(a, s)
+    return h
+
+
+def weighting_sos(kind: str | Weighting, fs_hz: float) -> np.ndarray:
+    """Digital second-order sections of the weighting at sample rate ``fs_hz``.
+
+    Each analog stage is mapped by the bilinear transform with its corner
+    frequencies pre-warped (``w = 2 fs tan(pi f / fs)``), so each corner sits
+    where the standard puts it. Needs ``fs_hz`` above twice f2 (200 Hz).
+    """
+    w = _get(kind)
+    if fs_hz <= 2.0 * w.f2:
+        raise ValueError(f"fs_hz = {fs_hz!r} must exceed 2 f2 = {2 * w.f2:g} Hz")
+
+    def warp(f):
+        return 2.0 * fs_hz * math.tan(math.pi * f / fs_hz)
+
+    sos = []
+    for b, a in _stages(w, warp):
+        bz, az = signal.bilinear(b, a, fs=fs_hz)
+        bz = np.concatenate([bz, np.zeros(3 - len(bz))])
+        az = np.concatenate([az, np.zeros(3 - len(az))])
+        sos.append(np.concatenate([bz / az[0], az / az[0]]))
+    return np.array(sos)
+
+
+def weight(x, dt_s: float, kind: str | Weighting = "Wk") -> np.ndarray:
+    """The frequency-weighted signal (causal digital filter, zero initial state)."""
+    return signal.sosfilt(weighting_sos(kind, 1.0 / dt_s), np.asarray(x, float))
+
+
+def a_w(x, dt_s: float, kind: str | Weighting = "Wk", *, skip_s: float = 0.0) -> float:
+    """Frequency-weighted r.m.s. acceleration a_w (ISO 2631-1 eq. 1), same units as ``x``.
+
+    ``skip_s``: seconds at the start excluded from the r.m.s. (filter start-up).
+    """
+    y = weight(x, dt_s, kind)
+    y = y[int(round(skip_s / dt_s)):]
+    return float(np.sqrt(np.mean(y * y))) if len(y) else float("nan")
+
+
+def vibration_total(awx: float, awy: float, awz: float, kx: float = 1.0, ky: float = 1.0,
+                    kz: float = 1.0) -> float:
+    """Vibration total value a_v = sqrt(kx^2 awx^2 + ky^2 awy^2 + kz^2 awz^2) (ISO 2631-1 eq. 10);
+    k = 1 for comfort, kx = ky = 1.4 for health (seated)."""
+    return float(math.sqrt((kx * awx) ** 2 + (ky * awy) ** 2 + (kz * awz) ** 2))
