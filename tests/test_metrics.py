@@ -51,7 +51,7 @@ def _tone(f_hz, seconds=20.0, amp=1.0, phase=0.3):
 
 
 def test_rms_and_peak_to_peak_of_a_sine():
-    _, x = _tone(4.0, seconds=10.0, amp=2.5, phase=0.0)  # samples on the peaks
+    _, x = _tone(4.0, seconds=10.0, amp=2.5, phase=math.pi / 2)  # a cosine: samples on its peaks
     assert rms(x) == pytest.approx(2.5 / math.sqrt(2), rel=1e-6)
     assert peak_to_peak(x) == pytest.approx(5.0, rel=1e-6)
     assert rms(x + 1.0) == pytest.approx(math.sqrt(2.5**2 / 2 + 1.0), rel=1e-6)
