@@ -15,6 +15,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "synth": ("pals_mj.cli.synth", "synthesize H-infinity / mu controllers"),
     "view": ("pals_mj.cli.view", "open a rerun recording in the viewer"),
     "render": ("pals_mj.cli.render", "render a run to MP4 offscreen"),
+    "batch": ("pals_mj.cli.batch", "run a batch spec (default: the paper's Section IV), resumable"),
 }
 
 

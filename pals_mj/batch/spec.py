@@ -1,0 +1,265 @@
+"""The batch spec (TOML): groups of runs, each a Cartesian product of sweeps over any
+:class:`~pals_mj.scenario.Scenario` field (format in docs/batch.md).
+
+Everything is checked before any run starts; a :class:`SpecError` names the
+spec's field (``group[2] 'bump': sweep.sprung_mass_kg[1] = 5000 ...``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import importlib
+import importlib.util
+import itertools
+import json
+import tomllib
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from pals_mj.scenario import Scenario
+from pals_mj.vehicle.params import ParameterError
+
+__all__ = ["SpecError", "RunSpec", "BatchSpec", "load_spec", "parse_spec", "default_spec_path",
+           "SCENARIO_FIELDS", "RUN_KEYS"]
+
+#: Scenario fields a spec may set (every field of Scenario, today's and future ones).
+SCENARIO_FIELDS: dict[str, dataclasses.Field] = {f.name: f for f in dataclasses.fields(Scenario)}
+#: Keys of a run that are not Scenario fields: run_scenario's controller folder.
+RUN_KEYS = ("controller_dir",)
+_TOP_KEYS = ("name", "description", "defaults", "group", "sim")
+_GROUP_KEYS = ("name", "sweep", "sim")
+
+
+class SpecError(ValueError):
+    """The spec is malformed or names something that cannot run; the message names the field."""
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One run of a batch: a scenario, its controller folder and SimConfig overrides."""
+
+    group: str
+    scenario: Scenario
+    controller_dir: str | None = None
+    sim: dict = field(default_factory=dict)
+
+    def config(self) -> dict:
+        """The run's full configuration (JSON-able), the input of its hash."""
+        return {
+            "scenario": dataclasses.asdict(self.scenario),
+            "controller_dir": self.controller_dir,
+            "controller_files": _controller_file_hashes(self.scenario.controller,
+                                                        self.controller_dir),
+            "sim": dict(sorted(self.sim.items())),
+        }
+
+    def run_id(self, code_version: str) -> str:
+        """Hash of the full configuration and the code version (16 hex digits)."""
+        blob = json.dumps({"config": self.config(), "code": code_version}, sort_keys=True)
+        return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+
+@dataclass(frozen=True)
+class BatchSpec:
+    name: str
+    description: str
+    runs: tuple[RunSpec, ...]
+    source: dict
+    """The parsed TOML, as given."""
+    text: str | None = None
+    """The TOML text, when read from a file."""
+
+
+def default_spec_path() -> Path:
+    """The shipped default spec: the paper's Section IV ride part."""
+    return Path(str(resources.files("pals_mj.batch").joinpath("section_iv.toml")))
+
+
+def load_spec(path: str | Path | None = None) -> BatchSpec:
+    """Read and validate a spec file (default: :func:`default_spec_path`)."""
+    p = Path(path) if path is not None else default_spec_path()
+    try:
+        text = p.read_text()
+    except OSError as e:
+        raise SpecError(f"spec {p}: cannot read it ({e.strerror})") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise SpecError(f"spec {p}: not valid TOML ({e})") from None
+    return parse_spec(data, text=text, base_dir=p.parent)
+
+
+def _where(gi: int | None, gname: str | None) -> str:
+    return "defaults" if gi is None else f"group[{gi}] {gname!r}"
+
+
+def _coerce(value: Any, name: str, loc: str) -> Any:
+    """The value in the Scenario field's type (TOML 2700 -> 2700.0), or SpecError."""
+    if name == "controller_dir":
+        if not isinstance(value, str):
+            raise SpecError(f"{loc} = {value!r}: must be a folder path (a string)")
+        return value
+    f = SCENARIO_FIELDS[name]
+    kind = type(f.default) if f.default is not dataclasses.MISSING else str
+    if kind is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise SpecError(f"{loc} = {value!r}: must be a number")
+        return float(value)
+    if kind is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise SpecError(f"{loc} = {value!r}: must be an integer")
+        return value
+    if kind is bool:
+        if not isinstance(value, bool):
+            raise SpecError(f"{loc} = {value!r}: must be true or false")
+        return value
+    if kind is str and not isinstance(value, str):
+        raise SpecError(f"{loc} = {value!r}: must be a string")
+    return value
+
+
+def _check_keys(table: Any, allowed, loc: str, what: str) -> dict:
+    if not isinstance(table, dict):
+        raise SpecError(f"{loc}: must be a table, got {table!r}")
+    for k in table:
+        if k not in allowed:
+            raise SpecError(f"{loc}.{k}: unknown {what}; allowed: {', '.join(allowed)}")
+    return table
+
+
+def _check_sim(sim: Any, loc: str) -> dict:
+    from pals_mj.sim.config import SimConfig
+
+    names = [f.name for f in dataclasses.fields(SimConfig)]
+    _check_keys(sim, names, loc, "SimConfig field")
+    try:
+        Scenario().sim_config(**sim)
+    except (ParameterError, ValueError, TypeError) as e:
+        raise SpecError(f"{loc}: {e}") from None
+    return dict(sim)
+
+
+def _check_controller(name: str, controller_dir: str | None, loc: str) -> None:
+    from pals_mj.controllers.runtime.registry import CONTROLLER_NAMES, controller_file_path
+
+    if ":" in name:
+        mod, _, cls = name.partition(":")
+        try:
+            spec = importlib.util.find_spec(mod)
+        except (ImportError, ValueError):
+            spec = None
+        if spec is None:
+            raise SpecError(f"{loc} = {name!r}: cannot find module {mod!r}")
+        if not cls:
+            raise SpecError(f"{loc} = {name!r}: needs 'module:Class'")
+        return
+    if name not in CONTROLLER_NAMES:
+        raise SpecError(f"{loc} = {name!r}: unknown scheme; one of {', '.join(CONTROLLER_NAMES)} "
+                        "or 'module:Class'")
+    for kind in ("hinf", "mu"):
+        if kind in name.split("-"):
+            p = controller_file_path(kind, controller_dir)
+            if not p.is_file():
+                raise SpecError(f"{loc} = {name!r}: controller file {p} not found "
+                                f"(pals synth --kind {kind}, or set controller_dir)")
+
+
+def _controller_file_hashes(name: str, controller_dir: str | None) -> dict:
+    """SHA-256 of the controller files a run reads (robust schemes) or of a user's module."""
+    from pals_mj.controllers.runtime.registry import controller_file_path
+
+    out = {}
+    if ":" in name:
+        spec = importlib.util.find_spec(name.partition(":")[0])
+        if spec is not None and spec.origin and Path(spec.origin).is_file():
+            out["module"] = hashlib.sha256(Path(spec.origin).read_bytes()).hexdigest()
+        return out
+    for kind in ("hinf", "mu"):
+        if kind in name.split("-"):
+            p = controller_file_path(kind, controller_dir)
+            if p.is_file():
+                out[kind] = hashlib.sha256(p.read_bytes()).hexdigest()
+    return out
+
+
+def parse_spec(data: dict, *, text: str | None = None, base_dir: str | Path | None = None
+               ) -> BatchSpec:
+    """Validate a parsed spec and expand it into its runs (nothing is run)."""
+    _check_keys(data, _TOP_KEYS, "spec", "key")
+    name = data.get("name", "batch")
+    if not isinstance(name, str) or not name:
+        raise SpecError(f"name = {name!r}: must be a non-empty string")
+    description = data.get("description", "")
+    if not isinstance(description, str):
+        raise SpecError(f"description = {description!r}: must be a string")
+    allowed = (*SCENARIO_FIELDS, *RUN_KEYS)
+    defaults_in = _check_keys(data.get("defaults", {}), allowed, "defaults", "field")
+    defaults = {k: _coerce(v, k, f"defaults.{k}") for k, v in defaults_in.items()}
+    top_sim = _check_sim(data.get("sim", {}), "sim")
+    groups = data.get("group")
+    if not isinstance(groups, list) or not groups:
+        raise SpecError("group: the spec needs at least one [[group]] table")
+    base = Path(base_dir) if base_dir is not None else Path.cwd()
+    runs: list[RunSpec] = []
+    seen: dict[str, str] = {}
+    gnames: set[str] = set()
+    for gi, g in enumerate(groups, 1):
+        loc0 = f"group[{gi}]"
+        if not isinstance(g, dict):
+            raise SpecError(f"{loc0}: must be a table")
+        gname = g.get("name", f"group{gi}")
+        if not isinstance(gname, str) or not gname:
+            raise SpecError(f"{loc0}.name = {gname!r}: must be a non-empty string")
+        if gname in gnames:
+            raise SpecError(f"{loc0}.name = {gname!r}: used by an earlier group")
+        gnames.add(gname)
+        loc = _where(gi, gname)
+        _check_keys(g, (*_GROUP_KEYS, *allowed), loc, "field")
+        fixed = {k: _coerce(v, k, f"{loc}: {k}") for k, v in g.items() if k in allowed}
+        sweep = _check_keys(g.get("sweep", {}), allowed, f"{loc}: sweep", "field")
+        axes = []
+        for k, values in sweep.items():
+            if k in fixed:
+                raise SpecError(f"{loc}: sweep.{k}: also set as a fixed field of the group")
+            if not isinstance(values, list) or not values:
+                raise SpecError(f"{loc}: sweep.{k} = {values!r}: must be a non-empty list")
+            axes.append([(k, _coerce(v, k, f"{loc}: sweep.{k}[{i}]"), f"sweep.{k}[{i}]")
+                         for i, v in enumerate(values)])
+        sim = {**top_sim, **_check_sim(g.get("sim", {}), f"{loc}: sim")}
+        for combo in itertools.product(*axes) if axes else [()]:
+            kw = {**defaults, **fixed}
+            origin = {k: f"defaults.{k}" for k in defaults} | {k: k for k in fixed}
+            for k, v, where in combo:
+                kw[k] = v
+                origin[k] = where
+            cdir = kw.pop("controller_dir", None)
+            if cdir is not None:
+                cpath = Path(cdir) if Path(cdir).is_absolute() else base / cdir
+                if not cpath.is_dir():
+                    raise SpecError(f"{loc}: {origin['controller_dir']} = {cdir!r}: "
+                                    "no such folder")
+                cdir = str(cpath.resolve())
+            try:
+                sc = Scenario(**kw)
+            except ParameterError as e:
+                msg = str(e)
+                fname = msg.split(" ", 1)[0]
+                where = origin.get(fname, f"{fname} (default)")
+                raise SpecError(f"{loc}: {where}: {msg}") from None
+            cloc = origin.get("controller", "controller")
+            _check_controller(sc.controller, cdir, f"{loc}: {cloc}")
+            run = RunSpec(group=gname, scenario=sc, controller_dir=cdir, sim=sim)
+            key = json.dumps(run.config(), sort_keys=True)
+            if key in seen:
+                raise SpecError(f"{loc}: the run {_describe(sc)} is also in {seen[key]}")
+            seen[key] = loc
+            runs.append(run)
+    return BatchSpec(name=name, description=description, runs=tuple(runs), source=data,
+                     text=text)
+
+
+def _describe(sc: Scenario) -> str:
+    return f"{sc.controller} on {sc.road} at {sc.speed_kmh:g} km/h, {sc.sprung_mass_kg:g} kg"

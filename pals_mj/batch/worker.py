@@ -1,0 +1,103 @@
+"""What a worker process does for one run: simulate, compute the metrics once, write the
+run folder whole. Picklable (a module-level function of plain data), so any
+``concurrent.futures.Executor`` (process pool, Dask) can run it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import time
+import traceback
+
+__all__ = ["execute_run", "prepare_worker", "Task"]
+
+_READY = {"done": False}
+
+
+def prepare_worker() -> None:
+    """Once per process: one BLAS thread (two workers on two cores, and the same
+    arithmetic whatever the pool), the imports and the compiled numba kernels
+    loaded by a short warm-up run, so that no run pays them."""
+    if _READY["done"]:
+        return
+    from threadpoolctl import threadpool_limits
+
+    threadpool_limits(1)
+    from pals_mj.scenario import Scenario, run_scenario
+
+    run_scenario(Scenario(road="flat", duration_s=0.01), "passive",
+                 config_overrides={"settle_s": 0.01})
+    _READY["done"] = True
+
+
+Task = dict
+"""A run as plain data: run_id, group, scenario (fields), controller_dir, sim, batch_dir,
+code_version, mat, timeseries."""
+
+
+def scenario_row(task: Task) -> dict:
+    """The identifying columns of a run's row: id, group, ``sc_<field>`` for every field."""
+    row = {"run_id": task["run_id"], "group": task["group"]}
+    row.update({f"sc_{k}": v for k, v in task["scenario"].items()})
+    row["controller_dir"] = task["controller_dir"] or ""
+    return row
+
+
+def execute_run(task: Task) -> dict:
+    """Run one task and write its folder; return ``{run_id, status, error, wall_s}``.
+
+    A run that raises (diverged, a controller error, anything) is written as a
+    finished run with its status and message; it does not stop the batch.
+    """
+    from pals_mj.analysis.metrics import run_metrics, summary
+    from pals_mj.batch.provenance import code_version
+    from pals_mj.batch.store import write_run
+    from pals_mj.scenario import Scenario, run_scenario
+    from pals_mj.sim.guard import SimulationDiverged
+
+    prepare_worker()
+    t0 = time.perf_counter()
+    row = scenario_row(task)
+    run_json = {"run_id": task["run_id"], "group": task["group"],
+                "scenario": task["scenario"], "controller_dir": task["controller_dir"],
+                "sim": task["sim"], "code_version": task["code_version"],
+                "worker_pid": os.getpid()}
+    signals = metrics = None
+    try:
+        here = code_version()
+        if here != task["code_version"]:
+            raise RuntimeError(f"this worker's code version {here} differs from the batch's "
+                               f"{task['code_version']}: install the same pals-mj everywhere")
+        sc = Scenario(**task["scenario"])
+        result = run_scenario(sc, controller_dir=task["controller_dir"],
+                              config_overrides=task["sim"] or None)
+        vp = sc.vehicle()
+        signals = result.signals
+        metrics = summary(signals)
+        row.update(status="ok", error="")
+        row.update(run_metrics(signals, torque_limit_Nm=vp.actuator.peak_torque_Nm))
+        run_json.update(meta=result.meta)
+    except SimulationDiverged as e:
+        row.update(status="diverged", error=str(e))
+        run_json.update(divergence={"t": e.t, "reason": e.reason, "state": e.state})
+    except Exception as e:  # noqa: BLE001 - any run failure is recorded, not raised
+        row.update(status="failed", error=f"{type(e).__name__}: {e}")
+        run_json.update(traceback=traceback.format_exc())
+    wall = time.perf_counter() - t0
+    run_json.update(status=row["status"], error=row["error"], wall_s=wall)
+    write_run(task["batch_dir"], task["run_id"], row=row, run_json=run_json,
+              signals=signals if task.get("timeseries", True) else None, metrics=metrics,
+              mat=task.get("mat", False))
+    return {"run_id": task["run_id"], "status": row["status"], "error": row["error"],
+            "wall_s": wall}
+
+
+def task_for(run, run_id: str, batch_dir, code: str, *, mat: bool = False,
+             timeseries: bool = True) -> Task:
+    return {
+        "run_id": run_id, "group": run.group,
+        "scenario": dataclasses.asdict(run.scenario), "controller_dir": run.controller_dir,
+        "sim": dict(run.sim), "batch_dir": str(batch_dir), "code_version": code,
+        "mat": mat, "timeseries": timeseries,
+    }
