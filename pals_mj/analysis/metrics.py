@@ -75,24 +75,25 @@ def psd_at(x: np.ndarray, dt: float, f_hz: float = PSD_FREQ_HZ,
 
 
 def _band(f, lo, hi):
-    m = (f >= lo - 1e-12) & (f <= hi + 1e-12)
-    if not m.any():
-        raise ValueError(f"no PSD bin in [{lo}, {hi}] Hz (resolution {f[1] - f[0]:.3g} Hz)")
-    return m
+    return (f >= lo - 1e-12) & (f <= hi + 1e-12)
 
 
 def band_mean_psd(x: np.ndarray, dt: float, band_hz: Sequence[float] = PSD_BAND_HZ,
                   segment_s: float = WELCH_SEGMENT_S) -> float:
-    """Mean of the Welch PSD bins with f in ``band_hz`` (units^2/Hz)."""
+    """Mean of the Welch PSD bins with f in ``band_hz`` (units^2/Hz); NaN if the record is
+    too short to have a bin there."""
     f, p = welch_psd(x, dt, segment_s)
-    return float(np.mean(p[_band(f, *band_hz)]))
+    m = _band(f, *band_hz)
+    return float(np.mean(p[m])) if m.any() else float("nan")
 
 
 def band_rms(x: np.ndarray, dt: float, band_hz: Sequence[float] = RMS_BAND_HZ,
              segment_s: float = WELCH_SEGMENT_S) -> float:
-    """R.m.s. in a band: sqrt(sum of the Welch PSD bins in ``band_hz`` times the bin width)."""
+    """R.m.s. in a band: sqrt(sum of the Welch PSD bins in ``band_hz`` times the bin width);
+    NaN if the record is too short to have a bin there."""
     f, p = welch_psd(x, dt, segment_s)
-    return float(math.sqrt(np.sum(p[_band(f, *band_hz)]) * (f[1] - f[0])))
+    m = _band(f, *band_hz)
+    return float(math.sqrt(np.sum(p[m]) * (f[1] - f[0]))) if m.any() else float("nan")
 
 
 def improvement_pct(value: float, passive: float) -> float:

@@ -1,0 +1,254 @@
+"""pals batch: spec validation, Dask == serial, kill and resume, failures recorded."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from pals_mj.batch import store
+from pals_mj.batch.executors import InlineExecutor, dask_executor
+from pals_mj.batch.provenance import code_version
+from pals_mj.batch.runner import run_batch
+from pals_mj.batch.spec import SpecError, load_spec, parse_spec
+from pals_mj.cli import main as pals
+from pals_mj.controllers.runtime.registry import CONTROLLER_NAMES
+from pals_mj.vehicle.params import PAYLOAD_SWEEP_KG
+
+ROOT = Path(__file__).resolve().parents[1]
+
+TINY = """
+name = "tiny"
+[sim]
+settle_s = 0.2
+[[group]]
+name = "bump"
+road = "bump"
+bump_start_m = 2.0
+speed_kmh = 20
+duration_s = {duration}
+[group.sweep]
+controller = {controllers}
+sprung_mass_kg = {masses}
+"""
+
+
+def _spec_file(tmp_path, name="spec.toml", duration=0.5, controllers=("passive", "hinf"),
+               masses=(2403, 2997)):
+    p = tmp_path / name
+    p.write_text(TINY.format(duration=duration, controllers=json.dumps(list(controllers)),
+                             masses=json.dumps(list(masses))))
+    return p
+
+
+# ------------------------------------------------------------------ the spec
+def test_default_spec_is_the_papers_section_iv_ride_part():
+    spec = load_spec()
+    assert len(spec.runs) == 50
+    groups = {r.group for r in spec.runs}
+    assert groups == {"random-C", "bump"}
+    for g in groups:
+        runs = [r for r in spec.runs if r.group == g]
+        assert {r.scenario.controller for r in runs} == {"passive", "hinf", "mu", "pid-hinf",
+                                                         "pid-mu"}
+        assert sorted({r.scenario.sprung_mass_kg for r in runs}) == list(PAYLOAD_SWEEP_KG)
+    c = next(r.scenario for r in spec.runs if r.group == "random-C")
+    assert (c.road, c.road_class, c.speed_kmh) == ("iso8608", "C", 100.0)
+    b = next(r.scenario for r in spec.runs if r.group == "bump")
+    assert (b.road, b.bump_height_m, b.bump_length_m, b.speed_kmh) == ("bump", 0.05, 2.0, 20.0)
+    code = code_version()
+    assert len({r.run_id(code) for r in spec.runs}) == 50
+
+
+BAD_SPECS = [
+    # (what to change in the tiny spec, the words the error must contain)
+    ('controller = ["passive", "skyhook"]', "sweep.controller[1] = 'skyhook': unknown scheme"),
+    ("sprung_mass_kg = [2403, 5000]", "sweep.sprung_mass_kg[1]: sprung_mass_kg = 5000.0 is "
+                                      "outside"),
+    ('sprung_mass_kg = ["heavy"]', "sweep.sprung_mass_kg[0] = 'heavy': must be a number"),
+    ("sprung_mass_kg = 2403", "sweep.sprung_mass_kg = 2403: must be a non-empty list"),
+    ("sprung_mas_kg = [2403]", "sweep.sprung_mas_kg: unknown field"),
+]
+
+
+@pytest.mark.parametrize("line,words", BAD_SPECS)
+def test_spec_errors_name_the_field_before_any_run(tmp_path, capsys, line, words):
+    text = _spec_file(tmp_path).read_text()
+    key = line.split(" =")[0]
+    lines = [ln for ln in text.splitlines() if not ln.startswith(("controller =",
+                                                                  "sprung_mass_kg ="))]
+    keep = {"controller": 'controller = ["passive"]', "sprung_mass_kg": "sprung_mass_kg = [2403]"}
+    lines += [line] + [v for k, v in keep.items() if k != key]
+    bad = tmp_path / "bad.toml"
+    bad.write_text("\n".join(lines) + "\n")
+    out = tmp_path / "out"
+    assert pals(["batch", str(bad), "--out", str(out), "--workers", "0"]) == 2
+    err = capsys.readouterr().err
+    assert "group[1] 'bump'" in err and words in err, err
+    assert not out.exists()  # nothing ran, nothing written
+
+
+def test_more_spec_errors():
+    base = {"group": [{"name": "g", "road": "bump"}]}
+    parse_spec(base)
+    cases = [
+        ({"group": [{"name": "g", "road": "cobbles"}]}, "group[1] 'g': road: road = 'cobbles'"),
+        ({"group": [{"name": "g", "speed_kmh": "fast"}]}, "speed_kmh = 'fast': must be a number"),
+        ({"group": [{"name": "g", "controller_dir": "/nonexistent/ctl"}]}, "no such folder"),
+        ({"group": [{"name": "g", "sim": {"settle": 1}}]}, "sim.settle: unknown SimConfig"),
+        ({"group": [{"name": "g"}], "gruop": []}, "spec.gruop: unknown key"),
+        ({"defaults": {"seed": 1.5}, "group": [{"name": "g"}]}, "defaults.seed = 1.5: must be "
+                                                                  "an integer"),
+        ({"group": []}, "at least one [[group]]"),
+        ({"group": [{"name": "g", "sweep": {"seed": [1, 1]}}]}, "is also in group[1]"),
+        ({"group": [{"name": "g", "controller": "nosuchmodule:Ctl"}]}, "cannot find module"),
+    ]
+    for data, words in cases:
+        with pytest.raises(SpecError) as e:
+            parse_spec(data)
+        assert words in str(e.value), (words, str(e.value))
+    assert set(CONTROLLER_NAMES) >= {"passive", "hinf", "mu", "pid-hinf", "pid-mu"}
+
+
+# ----------------------------------------------------- Dask == serial, resume
+def _arrays(batch_dir, run_id):
+    with np.load(store.run_path(batch_dir, run_id) / "timeseries.npz") as z:
+        return {k: z[k] for k in z.files}
+
+
+def test_dask_local_cluster_with_two_workers_equals_a_serial_run(tmp_path):
+    spec = load_spec(_spec_file(tmp_path))
+    serial = run_batch(spec, tmp_path / "serial", InlineExecutor(), progress=lambda *a: None)
+    with dask_executor(workers=2) as ex:
+        dask = run_batch(spec, tmp_path / "dask", ex, progress=lambda *a: None)
+    assert len(serial.computed) == len(dask.computed) == 4
+    assert not dask.failed and not serial.failed
+    pids = {store.read_run_json(tmp_path / "dask", r)["worker_pid"] for r in dask.run_ids}
+    assert os.getpid() not in pids  # the runs ran in the cluster's worker processes
+    assert (tmp_path / "serial" / "table.csv").read_bytes() == \
+        (tmp_path / "dask" / "table.csv").read_bytes()
+    for rid in serial.run_ids:
+        a, b = _arrays(tmp_path / "serial", rid), _arrays(tmp_path / "dask", rid)
+        assert a.keys() == b.keys()
+        for k in a:
+            np.testing.assert_array_equal(a[k], b[k], err_msg=k)
+
+
+def _complete(batch_dir):
+    runs = Path(batch_dir) / store.RUNS_DIR
+    return sorted(p.name for p in runs.glob("*") if (p / "COMPLETE").is_file()) \
+        if runs.is_dir() else []
+
+
+def _pals_batch(spec, out, *extra):
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    return subprocess.Popen([sys.executable, "-m", "pals_mj.cli", "batch", str(spec), "--out",
+                             str(out), "--workers", "2", *extra], cwd=ROOT, env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+
+
+def test_killed_batch_resumes_without_redoing_or_losing_a_run(tmp_path):
+    spec_path = _spec_file(tmp_path, duration=1.0, controllers=("passive", "hinf", "pid-mu"),
+                           masses=(2403, 2700, 2997))
+    spec = load_spec(spec_path)
+    n = len(spec.runs)
+    out = tmp_path / "batch"
+    proc = _pals_batch(spec_path, out)
+    deadline = time.monotonic() + 90
+    while len(_complete(out)) < 2 and time.monotonic() < deadline and proc.poll() is None:
+        time.sleep(0.02)
+    os.killpg(proc.pid, signal.SIGKILL)  # the batch and its workers, really killed
+    proc.wait()
+    time.sleep(0.2)
+    done = _complete(out)
+    print(f"killed with {len(done)} of {n} runs complete")
+    assert 2 <= len(done) < n, f"killed with {len(done)} of {n} runs complete"
+    assert not (out / "table.csv").exists()
+    # A partial run folder (no COMPLETE, garbage inside) must not be taken for a result.
+    code = code_version()
+    todo = [r.run_id(code) for r in spec.runs if r.run_id(code) not in done]
+    partial = store.run_path(out, todo[0])
+    shutil_rmtree = __import__("shutil").rmtree
+    shutil_rmtree(partial, ignore_errors=True)
+    partial.mkdir(parents=True)
+    (partial / "row.json").write_text('{"status": "ok", "heave_acc_rms": -1}')
+    (partial / "run.json").write_text('{"status": "ok"}')
+    before = {rid: (store.run_path(out, rid) / "run.json").stat() for rid in done}
+
+    proc = _pals_batch(spec_path, out)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 0, err
+    assert f"{n - len(done)} run, {len(done)} already finished" in err, err
+    for rid, st in before.items():  # no finished run recomputed or rewritten
+        now = (store.run_path(out, rid) / "run.json").stat()
+        assert (now.st_ino, now.st_mtime_ns) == (st.st_ino, st.st_mtime_ns), rid
+    assert _complete(out) == sorted(r.run_id(code) for r in spec.runs)
+    assert store.read_row(out, todo[0])["heave_acc_rms"] > 0
+
+    ref = run_batch(spec, tmp_path / "ref", InlineExecutor(), progress=lambda *a: None)
+    assert len(ref.computed) == n
+    assert (out / "table.csv").read_bytes() == (tmp_path / "ref" / "table.csv").read_bytes()
+
+
+# --------------------------------------------------------- failures recorded
+def test_a_failed_run_is_recorded_and_does_not_stop_the_batch(tmp_path, monkeypatch):
+    mod = tmp_path / "exploding_ctl.py"
+    mod.write_text(textwrap.dedent("""
+        class Exploding:
+            name = "exploding"
+            def reset(self, control_period_s):
+                pass
+            def step(self, meas):
+                if meas.t > 0.1:
+                    raise RuntimeError("boom at t > 0.1 s")
+                return [0.0, 0.0, 0.0, 0.0]
+    """))
+    monkeypatch.syspath_prepend(str(tmp_path))
+    spec = load_spec(_spec_file(tmp_path, controllers=("passive", "exploding_ctl:Exploding"),
+                                masses=(2700,)))
+    out = tmp_path / "b"
+    res = run_batch(spec, out, InlineExecutor(), progress=lambda *a: None)
+    assert len(res.computed) == 2 and len(res.failed) == 1
+    rows = store.read_table(out)
+    bad = next(r for r in rows if r["sc_controller"] != "passive")
+    assert bad["status"] == "failed" and "boom at t > 0.1 s" in bad["error"]
+    ok = next(r for r in rows if r["sc_controller"] == "passive")
+    assert ok["status"] == "ok" and ok["heave_acc_rms"] > 0
+    again = run_batch(spec, out, InlineExecutor(), progress=lambda *a: None)
+    assert again.computed == [] and len(again.skipped) == 2
+    retry = run_batch(spec, out, InlineExecutor(), progress=lambda *a: None, retry_failed=True)
+    assert retry.computed == res.failed
+
+
+def test_table_files_and_mat_export(tmp_path):
+    from scipy.io import loadmat
+
+    spec = load_spec(_spec_file(tmp_path, controllers=("passive", "hinf"), masses=(2700,)))
+    res = run_batch(spec, tmp_path / "b", InlineExecutor(), progress=lambda *a: None, mat=True)
+    b = tmp_path / "b"
+    for f in store.TABLE_FILES + ("batch.json", "spec.toml"):
+        assert (b / f).is_file(), f
+    meta = json.loads((b / "batch.json").read_text())
+    assert meta["code_version"] == code_version() and "mujoco" in meta["software"]
+    assert "revision" in meta["git"] and len(meta["runs"]) == 2
+    import pyarrow.parquet as pq
+
+    t = pq.read_table(b / "table.parquet").to_pylist()
+    csv_rows = store.read_table(b)
+    assert [r["run_id"] for r in t] == [r["run_id"] for r in csv_rows] == res.run_ids
+    assert t[1]["heave_acc_rms"] == csv_rows[1]["heave_acc_rms"]
+    assert t[1]["heave_acc_psd4hz_impr_db"] == pytest.approx(
+        10 * np.log10(t[0]["heave_acc_psd4hz"] / t[1]["heave_acc_psd4hz"]))
+    m = loadmat(store.run_path(b, res.run_ids[1]) / "timeseries.mat")
+    z = _arrays(b, res.run_ids[1])
+    np.testing.assert_array_equal(m["heave_acc"].ravel(), z["heave_acc"])
+    np.testing.assert_array_equal(m["tire_defl"], z["tire_defl"])
+    tm = loadmat(b / "table.mat", squeeze_me=True)["table"]
+    assert tm["heave_acc_rms"].item()[1] == csv_rows[1]["heave_acc_rms"]
