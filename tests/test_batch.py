@@ -252,3 +252,30 @@ def test_table_files_and_mat_export(tmp_path):
     np.testing.assert_array_equal(m["tire_defl"], z["tire_defl"])
     tm = loadmat(b / "table.mat", squeeze_me=True)["table"]
     assert tm["heave_acc_rms"].item()[1] == csv_rows[1]["heave_acc_rms"]
+
+
+# ------------------------------------------------------------------- report
+def test_report_has_a_row_for_every_number_of_the_papers_table(tmp_path):
+    from pals_mj.report.build import build_report
+    from pals_mj.report.paper import PAPER_NUMBERS
+
+    # BRIEF.md's result table: 6 PSD figures, 6 + 6 bump PTP figures, 6 battery powers,
+    # 1 cornering, 3 + 3 step-steer figures, 1 brake-in-turn figure.
+    assert len(PAPER_NUMBERS) == 32
+    rows = []
+    for s, psd in (("passive", 1.0), ("hinf", 0.1), ("mu", 0.2)):
+        rows.append({"run_id": s, "group": "random-C", "sc_road": "iso8608",
+                     "sc_road_class": "C", "sc_speed_kmh": 100.0, "sc_sprung_mass_kg": 2700.0,
+                     "sc_controller": s, "status": "ok", "heave_acc_psd4hz": psd})
+    from pals_mj.analysis.metrics import add_improvements
+
+    b = tmp_path / "b"
+    store.write_table(b, add_improvements(rows))
+    out = build_report(b)
+    md = (out / "report.md").read_text()
+    table = [ln for ln in md.splitlines() if ln.startswith("| ") and "---" not in ln][1:]
+    assert len(table) == 32
+    hinf_nom = next(ln for ln in table if "PSD reduction" in ln and "| hinf | M_nom |" in ln)
+    assert "| 14.1 dB | 10.0 dB | -4.1 | outside band |" in hinf_nom
+    assert sum("not yet" in ln for ln in table) == 30
+    assert (out / "rms_over_payload.png").is_file() and (out / "COMPLETE").is_file()

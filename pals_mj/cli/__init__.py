@@ -16,6 +16,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "view": ("pals_mj.cli.view", "open a rerun recording in the viewer"),
     "render": ("pals_mj.cli.render", "render a run to MP4 offscreen"),
     "batch": ("pals_mj.cli.batch", "run a batch spec (default: the paper's Section IV), resumable"),
+    "report": ("pals_mj.cli.report", "the paper's numbers beside a batch's, with figures"),
 }
 
 

@@ -1,0 +1,201 @@
+"""``pals report BATCH``: the paper's numbers beside ours (Markdown) and the ride figures.
+
+Writes ``BATCH/report/`` (staged, whole or absent): ``report.md`` with one row
+per number of the paper's result table (:mod:`pals_mj.report.paper`), the
+qualitative claims with the numbers that judge them, and PNG figures:
+
+* ``psd_heave_acc_nominal.png``: z_s'' PSD on the class C road at M_nom, each scheme;
+* ``rms_over_payload.png``: z_s'' RMS (and a_w) over payload on the class C road;
+* ``psd4hz_over_payload.png``: z_s'' PSD at 4 Hz over payload;
+* ``bump_p2p_over_payload.png``: bump peak-to-peak of z_s'' and of the FL tire deflection.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from pals_mj.analysis.metrics import PSD_FREQ_HZ, welch_psd
+from pals_mj.batch import store
+from pals_mj.outputs import staged_dir
+from pals_mj.report.paper import BANDS, M_MAX, M_MIN, M_NOM, PAPER_NUMBERS
+
+__all__ = ["build_report", "paper_table"]
+
+SCHEMES = ("passive", "hinf", "mu", "pid-hinf", "pid-mu")
+
+
+def _ok(rows, road, scheme=None, mass=None):
+    out = []
+    for r in rows:
+        if r.get("status") != "ok" or r.get("sc_road") != road:
+            continue
+        if road == "iso8608" and (r.get("sc_road_class") != "C" or r.get("sc_speed_kmh") != 100):
+            continue
+        if scheme is not None and r.get("sc_controller") != scheme:
+            continue
+        if mass is not None and r.get("sc_sprung_mass_kg") != mass:
+            continue
+        out.append(r)
+    return out
+
+
+def _fmt(v, unit):
+    if v is None or (isinstance(v, float) and math.isnan(v)):
+        return "not yet"
+    return f"{v:.1f} {unit}" if unit != "kW" else f"{v:.2f} kW"
+
+
+def paper_table(rows: list[dict]) -> list[dict]:
+    """One dict per paper number: case, scheme, mass, paper, ours, difference, verdict."""
+    out = []
+    for pn in PAPER_NUMBERS:
+        ours, note = None, pn.missing
+        if pn.road is not None:
+            hit = _ok(rows, pn.road, pn.scheme, pn.sprung_mass_kg)
+            if hit:
+                ours = hit[0].get(pn.column)
+            else:
+                note = "not in this batch"
+        if ours is None or (isinstance(ours, float) and math.isnan(ours)):
+            verdict = "not yet"
+            diff = None
+        else:
+            diff = ours - pn.paper
+            band = BANDS.get(pn.unit)
+            verdict = ("within band" if band is not None and abs(diff) <= band
+                       else "outside band")
+        out.append({"case": pn.case, "scheme": pn.scheme, "mass": pn.mass, "paper": pn.paper,
+                    "unit": pn.unit, "ours": ours, "diff": diff, "verdict": verdict,
+                    "note": note})
+    return out
+
+
+def _qualitative(rows) -> list[tuple[str, str]]:
+    def db(s, m):
+        h = _ok(rows, "iso8608", s, m)
+        return h[0].get("heave_acc_psd4hz_impr_db") if h else None
+
+    lines = []
+    mu = [db("mu", m) for m in (M_MIN, M_NOM, M_MAX)]
+    hi = [db("hinf", m) for m in (M_MIN, M_NOM, M_MAX)]
+    if None not in mu:
+        spread = max(mu) - min(mu)
+        holds = spread <= BANDS["dB"] and min(mu) > 0
+        lines.append(("mu keeps its gains across payload",
+                      f"mu 4 Hz PSD reduction {mu[0]:.1f} / {mu[1]:.1f} / {mu[2]:.1f} dB at "
+                      f"M_min / M_nom / M_max: spread {spread:.1f} dB "
+                      f"({'holds' if holds else 'does not hold'}: gains > 0 and "
+                      f"spread <= {BANDS['dB']:g} dB)"))
+    if None not in hi:
+        loss = hi[1] - 0.5 * (hi[0] + hi[2])
+        lines.append(("H-inf loses most of its gains off nominal",
+                      f"H-inf {hi[0]:.1f} / {hi[1]:.1f} / {hi[2]:.1f} dB: off-nominal loss "
+                      f"{loss:.1f} dB ({'holds' if loss > BANDS['dB'] else 'does not hold'}: "
+                      f"loss > {BANDS['dB']:g} dB)"))
+    pm, m = db("pid-mu", M_NOM), db("mu", M_NOM)
+    if pm is not None and m is not None:
+        lines.append(("PID-mu ~ mu at high frequency",
+                      f"4 Hz PSD reduction at M_nom: PID-mu {pm:.1f} dB, mu {m:.1f} dB "
+                      f"({'holds' if abs(pm - m) <= BANDS['dB'] else 'does not hold'}: "
+                      f"within {BANDS['dB']:g} dB)"))
+    ph, h = db("pid-hinf", M_NOM), db("hinf", M_NOM)
+    if None not in (ph, h, pm, m):
+        lines.append(("PID-H-inf loses more",
+                      f"loss from blending at M_nom: PID-H-inf {h - ph:.1f} dB, PID-mu "
+                      f"{m - pm:.1f} dB ({'holds' if h - ph > m - pm else 'does not hold'})"))
+    return lines
+
+
+def _figures(batch_dir: Path, rows: list[dict], folder: Path) -> list[str]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    written = []
+    schemes = [s for s in SCHEMES if _ok(rows, "iso8608", s)]
+    curves = []
+    for s in schemes:
+        hit = _ok(rows, "iso8608", s, M_NOM)
+        p = store.run_path(batch_dir, hit[0]["run_id"]) / "timeseries.npz" if hit else None
+        if p is not None and p.is_file():
+            with np.load(p) as z:
+                t, a = z["t"], z["heave_acc"]
+            curves.append((s, *welch_psd(a, float(t[1] - t[0]))))
+    if curves:
+        fig, ax = plt.subplots(figsize=(7, 4.5))
+        for s, f, psd in curves:
+            ax.loglog(f[1:], psd[1:], label=s)
+        ax.axvline(PSD_FREQ_HZ, color="0.6", lw=0.8, ls="--")
+        ax.set(xlim=(0.5, 30), xlabel="frequency (Hz)", ylabel="z_s'' PSD ((m/s^2)^2/Hz)",
+               title=f"ISO 8608 class C, 100 km/h, M_s = {M_NOM:g} kg")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend()
+        fig.tight_layout()
+        fig.savefig(folder / "psd_heave_acc_nominal.png", dpi=110)
+        plt.close(fig)
+        written.append("psd_heave_acc_nominal.png")
+
+    def over_payload(road, panels, name, title):
+        if not _ok(rows, road):
+            return
+        fig, axes = plt.subplots(1, len(panels), figsize=(5 * len(panels), 4), squeeze=False)
+        for ax, (col, ylabel, log) in zip(axes[0], panels, strict=True):
+            for s in SCHEMES:
+                hit = sorted(_ok(rows, road, s), key=lambda r: r["sc_sprung_mass_kg"])
+                if hit:
+                    ax.plot([r["sc_sprung_mass_kg"] for r in hit], [r.get(col) for r in hit],
+                            "o-", label=s)
+            if log:
+                ax.set_yscale("log")
+            ax.set(xlabel="sprung mass M_s (kg)", ylabel=ylabel)
+            ax.grid(True, alpha=0.3)
+        axes[0][0].legend()
+        fig.suptitle(title)
+        fig.tight_layout()
+        fig.savefig(folder / name, dpi=110)
+        plt.close(fig)
+        written.append(name)
+
+    over_payload("iso8608", [("heave_acc_rms", "z_s'' RMS (m/s^2)", False),
+                             ("heave_acc_aw_wk", "a_w, ISO 2631-1 W_k (m/s^2)", False)],
+                 "rms_over_payload.png", "class C, 100 km/h: RMS over payload")
+    over_payload("iso8608", [("heave_acc_psd4hz", "z_s'' PSD at 4 Hz ((m/s^2)^2/Hz)", True)],
+                 "psd4hz_over_payload.png", "class C, 100 km/h: PSD at 4 Hz over payload")
+    over_payload("bump", [("heave_acc_p2p", "z_s'' peak-to-peak (m/s^2)", False),
+                          ("tire_defl_FL_p2p", "FL tire deflection p2p (m)", False)],
+                 "bump_p2p_over_payload.png", "bump 0.05 x 2 m, 20 km/h")
+    return written
+
+
+def build_report(batch_dir: str | Path, out_dir: str | Path | None = None) -> Path:
+    """Write the report folder of a batch (default ``BATCH/report``); return its path."""
+    b = Path(batch_dir)
+    if not (b / "table.csv").is_file():
+        raise FileNotFoundError(f"{b} has no table.csv: run `pals batch` into it first")
+    rows = store.read_table(b)
+    out = Path(out_dir) if out_dir is not None else b / "report"
+    table = paper_table(rows)
+    with staged_dir(out, replace=True) as tmp:
+        figs = _figures(b, rows, tmp)
+        md = ["# Paper (Feng et al., Sec. IV) beside this batch", "",
+              f"Batch `{b}`: {len(rows)} runs, "
+              f"{sum(r.get('status') == 'ok' for r in rows)} ok. Reductions are against the "
+              "passive car of the same road and sprung mass (positive = better). Band of a "
+              "reproduction: " + ", ".join(f"±{v:g} {k}" for k, v in BANDS.items()) + ".", "",
+              "| case | scheme | M_s | paper | ours | ours − paper | verdict | note |",
+              "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+        for r in table:
+            d = "" if r["diff"] is None else f"{r['diff']:+.1f}"
+            md.append(f"| {r['case']} | {r['scheme']} | {r['mass']} | "
+                      f"{_fmt(r['paper'], r['unit'])} | {_fmt(r['ours'], r['unit'])} | {d} | "
+                      f"{r['verdict']} | {r['note']} |")
+        md += ["", "## Qualitative claims", ""]
+        q = _qualitative(rows)
+        md += [f"* **{c}**: {t}" for c, t in q] or ["* not yet (needs the class C runs)"]
+        md += ["", "## Figures", ""] + [f"![{f}]({f})" for f in figs]
+        (tmp / "report.md").write_text("\n".join(md) + "\n")
+    return out

@@ -1,0 +1,83 @@
+"""The paper's quoted numbers (docs: shared BRIEF.md, "The paper's results") and where each
+is found in a batch table.
+
+Each :class:`PaperNumber` is one number of the paper's result table, with the
+table column and the case (road group, scheme, sprung mass) that gives ours,
+or ``None`` where our simulation does not produce it yet (the manoeuvres and
+the battery model are other issues).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from pals_mj.vehicle.params import PAYLOAD_SWEEP_KG, SPRUNG_MASS_NOMINAL_KG
+
+__all__ = ["PaperNumber", "PAPER_NUMBERS", "QUALITATIVE", "BANDS"]
+
+M_MIN, M_NOM, M_MAX = PAYLOAD_SWEEP_KG[0], SPRUNG_MASS_NOMINAL_KG, PAYLOAD_SWEEP_KG[-1]
+
+#: What we call a reproduction, per unit: |ours - paper| within this band.
+BANDS = {"dB": 3.0, "%": 15.0, "kW": 0.15}
+
+
+@dataclass(frozen=True)
+class PaperNumber:
+    case: str
+    scheme: str
+    mass: str
+    paper: float
+    unit: str
+    road: str | None = None
+    """'iso8608' (class C, 100 km/h) or 'bump' (0.05 x 2 m, 20 km/h); None: not simulated."""
+    column: str | None = None
+    sprung_mass_kg: float | None = None
+    missing: str = ""
+    """Why ours is not there yet."""
+
+
+def _psd(scheme, mass_name, m, paper):
+    return PaperNumber("random road C, 100 km/h: z_s'' PSD reduction at 4 Hz", scheme, mass_name,
+                       paper, "dB", "iso8608", "heave_acc_psd4hz_impr_db", m)
+
+
+def _bump(what, column, scheme, mass_name, m, paper):
+    return PaperNumber(f"bump 0.05 x 2 m, 20 km/h: peak-to-peak reduction of {what}", scheme,
+                       mass_name, paper, "%", "bump", column, m)
+
+
+_NO_POWER = "battery power needs the PMSM/battery model (actuator-chain issue)"
+_NO_MANOEUVRE = "handling manoeuvres are not in Scenario yet (handling issue)"
+
+PAPER_NUMBERS: tuple[PaperNumber, ...] = (
+    _psd("hinf", "M_nom", M_NOM, 14.1), _psd("mu", "M_nom", M_NOM, 12.4),
+    _psd("hinf", "M_min", M_MIN, 4.8), _psd("hinf", "M_max", M_MAX, 4.5),
+    _psd("mu", "M_min", M_MIN, 12.3), _psd("mu", "M_max", M_MAX, 12.4),
+    *[_bump(w, c, s, mn, m, v) for s, vals in (("hinf", ((70, 41), (28, 17), (22, 18))),
+                                               ("mu", ((71, 39), (73, 40), (69, 38))))
+      for (mn, m), (vz, vt) in zip((("M_nom", M_NOM), ("M_min", M_MIN), ("M_max", M_MAX)),
+                                    vals, strict=True)
+      for w, c, v in (("z_s''", "heave_acc_p2p_impr_pct", vz),
+                      ("Delta l_t1 (FL tire)", "tire_defl_FL_p2p_impr_pct", vt))],
+    *[PaperNumber("bump: RMS battery power", s, mn, v, "kW", missing=_NO_POWER)
+      for s, vals in (("hinf", (0.39, 0.51, 0.30)), ("mu", (0.58, 0.51, 0.59)))
+      for mn, v in zip(("M_min", "M_nom", "M_max"), vals, strict=True)],
+    PaperNumber("steady-state cornering 100 km/h (ISO 4138): chassis levelled up to a_y",
+                "pid", "M_nom", 4.0, "m/s^2", missing=_NO_MANOEUVRE),
+    *[PaperNumber("step steer to a_y = 8 m/s^2 (ISO 7401): roll reduction", s, "M_nom", v, "%",
+                  missing=_NO_MANOEUVRE)
+      for s, v in (("pid", 42.0), ("pid-hinf", 40.0), ("pid-mu", 41.9))],
+    *[PaperNumber("step steer to a_y = 8 m/s^2 (ISO 7401): peak battery power", s, "M_nom", v,
+                  "kW", missing=_NO_MANOEUVRE)
+      for s, v in (("pid", 2.5), ("pid-hinf", 1.5), ("pid-mu", 2.0))],
+    PaperNumber("brake in a turn (ISO 7975): mean pitch, passive -1.5 deg ->", "pid schemes",
+                "M_nom", -0.4, "deg", missing=_NO_MANOEUVRE),
+)
+
+#: The paper's qualitative claims (BRIEF.md, last row of the result table).
+QUALITATIVE: tuple[str, ...] = (
+    "mu keeps its gains across payload",
+    "H-inf loses most of its gains off nominal",
+    "PID-mu ~ mu at high frequency while levelling at low frequency",
+    "PID-H-inf loses more",
+)
