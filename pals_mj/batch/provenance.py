@@ -18,7 +18,8 @@ __all__ = ["code_version", "software_versions", "git_revision"]
 #: the report and the viewers do not change a run and are left out.
 _RESULT_PACKAGES = ("pals_mj", "pals_mj.controllers", "pals_mj.roads", "pals_mj.assets")
 _EXCLUDED_ROOMS = ("cli", "report", "viz")
-_SUFFIXES = (".py", ".json", ".xml", ".npz", ".toml")
+# Not .toml: a spec is no code (each run hashes its own configuration).
+_SUFFIXES = (".py", ".json", ".xml", ".npz")
 
 
 def _package_files():

@@ -79,7 +79,8 @@ def write_run(batch_dir: str | Path, run_id: str, *, row: dict, run_json: dict,
     target = run_path(batch_dir, run_id)
     with staged_dir(target, replace=True) as tmp:
         if signals is not None:
-            np.savez_compressed(tmp / "timeseries.npz", **signals)
+            # Uncompressed: ride signals compress by < 10 % and deflate costs ~0.5 s a run.
+            np.savez(tmp / "timeseries.npz", **signals)
             if mat:
                 save_mat(signals, tmp / "timeseries.mat",
                          {"corners": np.array(["FL", "FR", "RL", "RR"], dtype=object),
