@@ -279,3 +279,21 @@ def test_report_has_a_row_for_every_number_of_the_papers_table(tmp_path):
     assert "| 14.1 dB | 10.0 dB | -4.1 | outside band |" in hinf_nom
     assert sum("not yet" in ln for ln in table) == 30
     assert (out / "rms_over_payload.png").is_file() and (out / "COMPLETE").is_file()
+
+
+def test_vehicle_parameter_sweep_damper_scale(tmp_path):
+    spec = parse_spec({"sim": {"settle_s": 0.2}, "group": [{
+        "name": "g", "road": "bump", "bump_start_m": 2.0, "duration_s": 0.5,
+        "sweep": {"vehicle": {"damper_scale": [0.7, 1.3]}, "controller": ["passive", "pid"]}}]})
+    assert [r.vehicle["damper_scale"] for r in spec.runs] == [0.7, 0.7, 1.3, 1.3]
+    res = run_batch(spec, tmp_path / "b", InlineExecutor(), progress=lambda *a: None)
+    assert not res.failed
+    rows = store.read_table(tmp_path / "b")
+    assert [r["veh_damper_scale"] for r in rows] == [0.7, 0.7, 1.3, 1.3]
+    soft, stiff = rows[0], rows[2]  # passive at 0.7 and 1.3 x the damping
+    assert soft["susp_defl_FL_p2p"] > stiff["susp_defl_FL_p2p"]
+    assert soft["heave_acc_rms_impr_pct"] == 0.0 and stiff["heave_acc_rms_impr_pct"] == 0.0
+    with pytest.raises(SpecError, match="sweep.vehicle.damper_scale\\[0\\]"):
+        parse_spec({"group": [{"name": "g", "sweep": {"vehicle": {"damper_scale": [-1.0]}}}]})
+    with pytest.raises(SpecError, match="unknown vehicle parameter"):
+        parse_spec({"group": [{"name": "g", "vehicle": {"front": {"dampr": 1.0}}}]})

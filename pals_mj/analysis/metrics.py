@@ -200,13 +200,13 @@ def add_improvements(rows: Iterable[dict], *, scheme_key: str = "controller",
     row of the same case.
 
     A case is the row's values at ``case_keys`` (default: the keys beginning
-    ``sc_``, the scenario fields, less those in ``ignore``). Rows with no
-    passive row of their case get NaN.
+    ``sc_`` and ``veh_``, the scenario fields and vehicle overrides, less the
+    scenario fields in ``ignore``). Rows with no passive row of their case get NaN.
     """
     rows = [dict(r) for r in rows]
     if case_keys is None:
-        keys = sorted({k for r in rows for k in r if k.startswith("sc_")})
-        case_keys = [k for k in keys if k[3:] not in ignore]
+        keys = sorted({k for r in rows for k in r if k.startswith(("sc_", "veh_"))})
+        case_keys = [k for k in keys if not (k.startswith("sc_") and k[3:] in ignore)]
 
     def case(r):
         return tuple(r.get(k) for k in case_keys)

@@ -96,7 +96,7 @@ def _write_batch_json(out: Path, spec: BatchSpec, run_ids: list[str], code: str,
         "executor": executor,
         "spec": spec.source,
         "runs": [{"run_id": rid, "group": r.group, "scenario": dataclasses.asdict(r.scenario),
-                  "controller_dir": r.controller_dir, "sim": r.sim}
+                  "controller_dir": r.controller_dir, "sim": r.sim, "vehicle": r.vehicle}
                  for rid, r in zip(run_ids, spec.runs, strict=True)],
     }
     with atomic_file(out / "batch.json") as tmp:

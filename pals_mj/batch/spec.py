@@ -27,10 +27,12 @@ __all__ = ["SpecError", "RunSpec", "BatchSpec", "load_spec", "parse_spec", "defa
 
 #: Scenario fields a spec may set (every field of Scenario, today's and future ones).
 SCENARIO_FIELDS: dict[str, dataclasses.Field] = {f.name: f for f in dataclasses.fields(Scenario)}
-#: Keys of a run that are not Scenario fields: run_scenario's controller folder.
-RUN_KEYS = ("controller_dir",)
+#: Keys of a run that are not Scenario fields: run_scenario's controller folder, and the
+#: table of vehicle-parameter overrides (pals_mj.batch.vehicle).
+RUN_KEYS = ("controller_dir", "vehicle")
 _TOP_KEYS = ("name", "description", "defaults", "group", "sim")
 _GROUP_KEYS = ("name", "sweep", "sim")
+_VEH = "vehicle."
 
 
 class SpecError(ValueError):
@@ -45,6 +47,8 @@ class RunSpec:
     scenario: Scenario
     controller_dir: str | None = None
     sim: dict = field(default_factory=dict)
+    vehicle: dict = field(default_factory=dict)
+    """Vehicle-parameter overrides, path -> value (:mod:`pals_mj.batch.vehicle`)."""
 
     def config(self) -> dict:
         """The run's full configuration (JSON-able), the input of its hash."""
@@ -54,6 +58,7 @@ class RunSpec:
             "controller_files": _controller_file_hashes(self.scenario.controller,
                                                         self.controller_dir),
             "sim": dict(sorted(self.sim.items())),
+            "vehicle": dict(sorted(self.vehicle.items())),
         }
 
     def run_id(self, code_version: str) -> str:
@@ -98,12 +103,24 @@ def _where(gi: int | None, gname: str | None) -> str:
 
 def _coerce(value: Any, name: str, loc: str) -> Any:
     """The value in the Scenario field's type (TOML 2700 -> 2700.0), or SpecError."""
+    if name.startswith(_VEH):
+        from pals_mj.batch.vehicle import check_path
+
+        try:
+            kind = check_path(name[len(_VEH):])
+        except ValueError as e:
+            raise SpecError(f"{loc}: unknown vehicle parameter ({e})") from None
+        return _typed(value, kind, loc)
     if name == "controller_dir":
         if not isinstance(value, str):
             raise SpecError(f"{loc} = {value!r}: must be a folder path (a string)")
         return value
     f = SCENARIO_FIELDS[name]
     kind = type(f.default) if f.default is not dataclasses.MISSING else str
+    return _typed(value, kind, loc)
+
+
+def _typed(value: Any, kind: type, loc: str) -> Any:
     if kind is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise SpecError(f"{loc} = {value!r}: must be a number")
@@ -125,9 +142,28 @@ def _check_keys(table: Any, allowed, loc: str, what: str) -> dict:
     if not isinstance(table, dict):
         raise SpecError(f"{loc}: must be a table, got {table!r}")
     for k in table:
-        if k not in allowed:
+        if k not in allowed and not k.startswith(_VEH):
             raise SpecError(f"{loc}.{k}: unknown {what}; allowed: {', '.join(allowed)}")
     return table
+
+
+def _flat(table: dict) -> dict:
+    """``{"vehicle": {"front": {"damper": {"c_low_Ns_per_m": 1}}}}`` ->
+    ``{"vehicle.front.damper.c_low_Ns_per_m": 1}`` (quoted dotted keys are kept)."""
+    out = {}
+    for k, v in table.items():
+        if k == "vehicle" and isinstance(v, dict):
+            stack = [(_VEH.rstrip("."), v)]
+            while stack:
+                pre, d = stack.pop()
+                for kk, vv in d.items():
+                    if isinstance(vv, dict):
+                        stack.append((f"{pre}.{kk}", vv))
+                    else:
+                        out[f"{pre}.{kk}"] = vv
+        else:
+            out[k] = v
+    return out
 
 
 def _check_sim(sim: Any, loc: str) -> dict:
@@ -196,7 +232,7 @@ def parse_spec(data: dict, *, text: str | None = None, base_dir: str | Path | No
     if not isinstance(description, str):
         raise SpecError(f"description = {description!r}: must be a string")
     allowed = (*SCENARIO_FIELDS, *RUN_KEYS)
-    defaults_in = _check_keys(data.get("defaults", {}), allowed, "defaults", "field")
+    defaults_in = _flat(_check_keys(data.get("defaults", {}), allowed, "defaults", "field"))
     defaults = {k: _coerce(v, k, f"defaults.{k}") for k, v in defaults_in.items()}
     top_sim = _check_sim(data.get("sim", {}), "sim")
     groups = data.get("group")
@@ -218,8 +254,9 @@ def parse_spec(data: dict, *, text: str | None = None, base_dir: str | Path | No
         gnames.add(gname)
         loc = _where(gi, gname)
         _check_keys(g, (*_GROUP_KEYS, *allowed), loc, "field")
-        fixed = {k: _coerce(v, k, f"{loc}: {k}") for k, v in g.items() if k in allowed}
-        sweep = _check_keys(g.get("sweep", {}), allowed, f"{loc}: sweep", "field")
+        fixed = {k: _coerce(v, k, f"{loc}: {k}") for k, v in _flat(g).items()
+                 if k in allowed or k.startswith(_VEH)}
+        sweep = _flat(_check_keys(g.get("sweep", {}), allowed, f"{loc}: sweep", "field"))
         axes = []
         for k, values in sweep.items():
             if k in fixed:
@@ -235,6 +272,15 @@ def parse_spec(data: dict, *, text: str | None = None, base_dir: str | Path | No
             for k, v, where in combo:
                 kw[k] = v
                 origin[k] = where
+            veh = {k[len(_VEH):]: kw.pop(k) for k in [k for k in kw if k.startswith(_VEH)]}
+            if veh:
+                from pals_mj.batch.vehicle import apply_overrides
+
+                try:
+                    apply_overrides(veh)
+                except ParameterError as e:
+                    keys = [origin[_VEH + k] for k in sorted(veh)]
+                    raise SpecError(f"{loc}: {', '.join(keys)}: {e}") from None
             cdir = kw.pop("controller_dir", None)
             if cdir is not None:
                 cpath = Path(cdir) if Path(cdir).is_absolute() else base / cdir
@@ -251,7 +297,7 @@ def parse_spec(data: dict, *, text: str | None = None, base_dir: str | Path | No
                 raise SpecError(f"{loc}: {where}: {msg}") from None
             cloc = origin.get("controller", "controller")
             _check_controller(sc.controller, cdir, f"{loc}: {cloc}")
-            run = RunSpec(group=gname, scenario=sc, controller_dir=cdir, sim=sim)
+            run = RunSpec(group=gname, scenario=sc, controller_dir=cdir, sim=sim, vehicle=veh)
             key = json.dumps(run.config(), sort_keys=True)
             if key in seen:
                 raise SpecError(f"{loc}: the run {_describe(sc)} is also in {seen[key]}")

@@ -32,14 +32,15 @@ def prepare_worker() -> None:
 
 
 Task = dict
-"""A run as plain data: run_id, group, scenario (fields), controller_dir, sim, batch_dir,
-code_version, mat, timeseries."""
+"""A run as plain data: run_id, group, scenario (fields), controller_dir, sim, vehicle,
+batch_dir, code_version, mat, timeseries."""
 
 
 def scenario_row(task: Task) -> dict:
     """The identifying columns of a run's row: id, group, ``sc_<field>`` for every field."""
     row = {"run_id": task["run_id"], "group": task["group"]}
     row.update({f"sc_{k}": v for k, v in task["scenario"].items()})
+    row.update({f"veh_{k}": v for k, v in sorted(task.get("vehicle", {}).items())})
     row["controller_dir"] = task["controller_dir"] or ""
     return row
 
@@ -53,6 +54,7 @@ def execute_run(task: Task) -> dict:
     from pals_mj.analysis.metrics import run_metrics, summary
     from pals_mj.batch.provenance import code_version
     from pals_mj.batch.store import write_run
+    from pals_mj.batch.vehicle import apply_overrides
     from pals_mj.scenario import Scenario, run_scenario
     from pals_mj.sim.guard import SimulationDiverged
 
@@ -61,7 +63,8 @@ def execute_run(task: Task) -> dict:
     row = scenario_row(task)
     run_json = {"run_id": task["run_id"], "group": task["group"],
                 "scenario": task["scenario"], "controller_dir": task["controller_dir"],
-                "sim": task["sim"], "code_version": task["code_version"],
+                "sim": task["sim"], "vehicle": task.get("vehicle", {}),
+                "code_version": task["code_version"],
                 "worker_pid": os.getpid()}
     signals = metrics = None
     try:
@@ -70,9 +73,10 @@ def execute_run(task: Task) -> dict:
             raise RuntimeError(f"this worker's code version {here} differs from the batch's "
                                f"{task['code_version']}: install the same pals-mj everywhere")
         sc = Scenario(**task["scenario"])
-        result = run_scenario(sc, controller_dir=task["controller_dir"],
+        base = apply_overrides(task["vehicle"]) if task.get("vehicle") else None
+        result = run_scenario(sc, vehicle=base, controller_dir=task["controller_dir"],
                               config_overrides=task["sim"] or None)
-        vp = sc.vehicle()
+        vp = sc.vehicle(base)
         signals = result.signals
         metrics = summary(signals)
         row.update(status="ok", error="")
@@ -98,6 +102,7 @@ def task_for(run, run_id: str, batch_dir, code: str, *, mat: bool = False,
     return {
         "run_id": run_id, "group": run.group,
         "scenario": dataclasses.asdict(run.scenario), "controller_dir": run.controller_dir,
-        "sim": dict(run.sim), "batch_dir": str(batch_dir), "code_version": code,
+        "sim": dict(run.sim), "vehicle": dict(run.vehicle), "batch_dir": str(batch_dir),
+        "code_version": code,
         "mat": mat, "timeseries": timeseries,
     }
