@@ -297,3 +297,27 @@ def test_vehicle_parameter_sweep_damper_scale(tmp_path):
         parse_spec({"group": [{"name": "g", "sweep": {"vehicle": {"damper_scale": [-1.0]}}}]})
     with pytest.raises(SpecError, match="unknown vehicle parameter"):
         parse_spec({"group": [{"name": "g", "vehicle": {"front": {"dampr": 1.0}}}]})
+
+
+def test_monte_carlo_draws_are_paired_across_schemes_and_reported(tmp_path):
+    from pals_mj.report.build import build_report
+
+    data = {"sim": {"settle_s": 0.2}, "group": [{
+        "name": "mc", "road": "bump", "bump_start_m": 2.0, "duration_s": 0.5,
+        "random": {"n": 3, "rng_seed": 4, "sprung_mass_kg": {"uniform": [2403, 2997]},
+                   "vehicle": {"rear_damper_scale": {"uniform": [0.7, 1.3]}}},
+        "sweep": {"controller": ["passive", "pid"]}}]}
+    spec = parse_spec(data)
+    assert [r.draw for r in spec.runs] == [0, 1, 2, 0, 1, 2]
+    by = {(r.scenario.controller, r.draw): r for r in spec.runs}
+    for d in range(3):  # the same draw for both schemes
+        a, b = by["passive", d], by["pid", d]
+        assert a.scenario.sprung_mass_kg == b.scenario.sprung_mass_kg
+        assert a.vehicle == b.vehicle and 0.7 <= a.vehicle["rear_damper_scale"] <= 1.3
+    assert parse_spec(data).runs == spec.runs  # seeded: the same draws every time
+    res = run_batch(spec, tmp_path / "b", InlineExecutor(), progress=lambda *a: None)
+    assert not res.failed
+    md = (build_report(tmp_path / "b") / "report.md").read_text()
+    assert "## Monte-Carlo groups" in md and "| mc | pid | 3 |" in md
+    with pytest.raises(SpecError, match="random.n = 0"):
+        parse_spec({"group": [{"name": "g", "random": {"n": 0, "seed": {"integers": [0, 5]}}}]})

@@ -31,7 +31,9 @@ SCENARIO_FIELDS: dict[str, dataclasses.Field] = {f.name: f for f in dataclasses.
 #: table of vehicle-parameter overrides (pals_mj.batch.vehicle).
 RUN_KEYS = ("controller_dir", "vehicle")
 _TOP_KEYS = ("name", "description", "defaults", "group", "sim")
-_GROUP_KEYS = ("name", "sweep", "sim")
+_GROUP_KEYS = ("name", "sweep", "sim", "random")
+#: Distributions of a [group.random] table: name -> (number of parameters, sampler).
+_DISTRIBUTIONS = ("uniform", "integers", "choice")
 _VEH = "vehicle."
 
 
@@ -49,6 +51,8 @@ class RunSpec:
     sim: dict = field(default_factory=dict)
     vehicle: dict = field(default_factory=dict)
     """Vehicle-parameter overrides, path -> value (:mod:`pals_mj.batch.vehicle`)."""
+    draw: int | None = None
+    """Index of the Monte-Carlo draw ([group.random]) the run's random values come from."""
 
     def config(self) -> dict:
         """The run's full configuration (JSON-able), the input of its hash."""
@@ -59,6 +63,7 @@ class RunSpec:
                                                         self.controller_dir),
             "sim": dict(sorted(self.sim.items())),
             "vehicle": dict(sorted(self.vehicle.items())),
+            **({"draw": self.draw} if self.draw is not None else {}),
         }
 
     def run_id(self, code_version: str) -> str:
@@ -147,6 +152,10 @@ def _check_keys(table: Any, allowed, loc: str, what: str) -> dict:
     return table
 
 
+def _is_distribution(v) -> bool:
+    return isinstance(v, dict) and len(v) == 1 and next(iter(v)) in _DISTRIBUTIONS
+
+
 def _flat(table: dict) -> dict:
     """``{"vehicle": {"front": {"damper": {"c_low_Ns_per_m": 1}}}}`` ->
     ``{"vehicle.front.damper.c_low_Ns_per_m": 1}`` (quoted dotted keys are kept)."""
@@ -157,7 +166,7 @@ def _flat(table: dict) -> dict:
             while stack:
                 pre, d = stack.pop()
                 for kk, vv in d.items():
-                    if isinstance(vv, dict):
+                    if isinstance(vv, dict) and not _is_distribution(vv):
                         stack.append((f"{pre}.{kk}", vv))
                     else:
                         out[f"{pre}.{kk}"] = vv
@@ -266,12 +275,17 @@ def parse_spec(data: dict, *, text: str | None = None, base_dir: str | Path | No
             axes.append([(k, _coerce(v, k, f"{loc}: sweep.{k}[{i}]"), f"sweep.{k}[{i}]")
                          for i, v in enumerate(values)])
         sim = {**top_sim, **_check_sim(g.get("sim", {}), f"{loc}: sim")}
-        for combo in itertools.product(*axes) if axes else [()]:
+        draws = _draws(g.get("random"), f"{loc}: random", set(fixed) | set(sweep))
+        for combo, (di, draw) in itertools.product(
+                itertools.product(*axes) if axes else [()], draws):
             kw = {**defaults, **fixed}
             origin = {k: f"defaults.{k}" for k in defaults} | {k: k for k in fixed}
             for k, v, where in combo:
                 kw[k] = v
                 origin[k] = where
+            for k, v in draw.items():
+                kw[k] = v
+                origin[k] = f"random.{k} (draw {di})"
             veh = {k[len(_VEH):]: kw.pop(k) for k in [k for k in kw if k.startswith(_VEH)]}
             if veh:
                 from pals_mj.batch.vehicle import apply_overrides
@@ -297,7 +311,8 @@ def parse_spec(data: dict, *, text: str | None = None, base_dir: str | Path | No
                 raise SpecError(f"{loc}: {where}: {msg}") from None
             cloc = origin.get("controller", "controller")
             _check_controller(sc.controller, cdir, f"{loc}: {cloc}")
-            run = RunSpec(group=gname, scenario=sc, controller_dir=cdir, sim=sim, vehicle=veh)
+            run = RunSpec(group=gname, scenario=sc, controller_dir=cdir, sim=sim, vehicle=veh,
+                          draw=di)
             key = json.dumps(run.config(), sort_keys=True)
             if key in seen:
                 raise SpecError(f"{loc}: the run {_describe(sc)} is also in {seen[key]}")
@@ -305,6 +320,56 @@ def parse_spec(data: dict, *, text: str | None = None, base_dir: str | Path | No
             runs.append(run)
     return BatchSpec(name=name, description=description, runs=tuple(runs), source=data,
                      text=text)
+
+
+def _draws(table: Any, loc: str, taken: set) -> list[tuple[int | None, dict]]:
+    """The group's Monte-Carlo draws: ``[(index, {field: value})]`` (one empty draw if none).
+
+    ``[group.random]``: ``n`` draws, generator seed ``rng_seed`` (default 0), and per
+    field ``{uniform = [lo, hi]}``, ``{integers = [lo, hi]}`` (hi inclusive) or
+    ``{choice = [a, b, ...]}``. Draw i is the same for every sweep combination
+    (a paired comparison of the schemes).
+    """
+    if table is None:
+        return [(None, {})]
+    import numpy as np
+
+    if not isinstance(table, dict):
+        raise SpecError(f"{loc}: must be a table")
+    table = _flat(table)
+    n = table.pop("n", None)
+    rng_seed = table.pop("rng_seed", 0)
+    if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= 100000:
+        raise SpecError(f"{loc}.n = {n!r}: must be an integer in [1, 100000]")
+    if isinstance(rng_seed, bool) or not isinstance(rng_seed, int) or rng_seed < 0:
+        raise SpecError(f"{loc}.rng_seed = {rng_seed!r}: must be an integer >= 0")
+    if not table:
+        raise SpecError(f"{loc}: names no field to draw")
+    rng = np.random.default_rng(rng_seed)
+    cols = {}
+    for k, dist in sorted(table.items()):
+        kl = f"{loc}.{k}"
+        if k not in SCENARIO_FIELDS and not k.startswith(_VEH):
+            raise SpecError(f"{kl}: unknown field")
+        if k in taken:
+            raise SpecError(f"{kl}: also set as a fixed or swept field of the group")
+        if not isinstance(dist, dict) or len(dist) != 1 or next(iter(dist)) not in _DISTRIBUTIONS:
+            raise SpecError(f"{kl} = {dist!r}: must be one of "
+                            + ", ".join(f"{{{d} = [...]}}" for d in _DISTRIBUTIONS))
+        (kind, args), = dist.items()
+        if not isinstance(args, list) or not args or (kind != "choice" and len(args) != 2):
+            raise SpecError(f"{kl}.{kind} = {args!r}: needs "
+                            + ("a non-empty list" if kind == "choice" else "[lo, hi]"))
+        if kind == "uniform":
+            lo, hi = (_typed(a, float, f"{kl}.uniform") for a in args)
+            vals = rng.uniform(lo, hi, n).tolist()
+        elif kind == "integers":
+            lo, hi = (_typed(a, int, f"{kl}.integers") for a in args)
+            vals = rng.integers(lo, hi, n, endpoint=True).tolist()
+        else:
+            vals = [args[i] for i in rng.integers(0, len(args), n).tolist()]
+        cols[k] = [_coerce(v, k, f"{kl}") for v in vals]
+    return [(i, {k: v[i] for k, v in cols.items()}) for i in range(n)]
 
 
 def _describe(sc: Scenario) -> str:

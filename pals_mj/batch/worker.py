@@ -39,6 +39,8 @@ batch_dir, code_version, mat, timeseries."""
 def scenario_row(task: Task) -> dict:
     """The identifying columns of a run's row: id, group, ``sc_<field>`` for every field."""
     row = {"run_id": task["run_id"], "group": task["group"]}
+    if task.get("draw") is not None:
+        row["draw"] = task["draw"]
     row.update({f"sc_{k}": v for k, v in task["scenario"].items()})
     row.update({f"veh_{k}": v for k, v in sorted(task.get("vehicle", {}).items())})
     row["controller_dir"] = task["controller_dir"] or ""
@@ -102,7 +104,8 @@ def task_for(run, run_id: str, batch_dir, code: str, *, mat: bool = False,
     return {
         "run_id": run_id, "group": run.group,
         "scenario": dataclasses.asdict(run.scenario), "controller_dir": run.controller_dir,
-        "sim": dict(run.sim), "vehicle": dict(run.vehicle), "batch_dir": str(batch_dir),
+        "sim": dict(run.sim), "vehicle": dict(run.vehicle), "draw": run.draw,
+        "batch_dir": str(batch_dir),
         "code_version": code,
         "mat": mat, "timeseries": timeseries,
     }

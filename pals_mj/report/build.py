@@ -171,6 +171,29 @@ def _figures(batch_dir: Path, rows: list[dict], folder: Path) -> list[str]:
     return written
 
 
+MC_METRICS = ("heave_acc_rms", "heave_acc_aw_wk", "heave_acc_psd4hz_impr_db",
+              "heave_acc_rms_impr_pct", "tire_defl_FL_p2p")
+
+
+def monte_carlo(rows: list[dict]) -> list[dict]:
+    """Per group with draws ([group.random]) and scheme: n, and the median and 5-95 %
+    range of :data:`MC_METRICS` over the draws (ok runs)."""
+    out = []
+    groups = sorted({r["group"] for r in rows if r.get("draw") is not None})
+    for g in groups:
+        schemes = sorted({r["sc_controller"] for r in rows if r["group"] == g})
+        for s in schemes:
+            sel = [r for r in rows if r["group"] == g and r["sc_controller"] == s
+                   and r.get("status") == "ok"]
+            entry = {"group": g, "scheme": s, "n": len(sel)}
+            for m in MC_METRICS:
+                v = np.array([r.get(m) for r in sel if isinstance(r.get(m), float)], float)
+                v = v[np.isfinite(v)]
+                entry[m] = tuple(np.percentile(v, (50, 5, 95))) if v.size else None
+            out.append(entry)
+    return out
+
+
 def build_report(batch_dir: str | Path, out_dir: str | Path | None = None) -> Path:
     """Write the report folder of a batch (default ``BATCH/report``); return its path."""
     b = Path(batch_dir)
@@ -196,6 +219,16 @@ def build_report(batch_dir: str | Path, out_dir: str | Path | None = None) -> Pa
         md += ["", "## Qualitative claims", ""]
         q = _qualitative(rows)
         md += [f"* **{c}**: {t}" for c, t in q] or ["* not yet (needs the class C runs)"]
+        mc = monte_carlo(rows)
+        if mc:
+            md += ["", "## Monte-Carlo groups: median [5 %, 95 %] over the draws", "",
+                   "| group | scheme | n | " + " | ".join(MC_METRICS) + " |",
+                   "| --- | --- | --- |" + " --- |" * len(MC_METRICS)]
+            for e in mc:
+                cells = ["--" if e[m] is None else f"{e[m][0]:.4g} [{e[m][1]:.4g}, {e[m][2]:.4g}]"
+                         for m in MC_METRICS]
+                md.append(f"| {e['group']} | {e['scheme']} | {e['n']} | " + " | ".join(cells)
+                          + " |")
         md += ["", "## Figures", ""] + [f"![{f}]({f})" for f in figs]
         (tmp / "report.md").write_text("\n".join(md) + "\n")
     return out
