@@ -62,6 +62,7 @@ def test_default_spec_is_the_papers_section_iv_ride_part():
     assert (c.road, c.road_class, c.speed_kmh) == ("iso8608", "C", 100.0)
     b = next(r.scenario for r in spec.runs if r.group == "bump")
     assert (b.road, b.bump_height_m, b.bump_length_m, b.speed_kmh) == ("bump", 0.05, 2.0, 20.0)
+    assert b.actuator == "pmsm"  # the bump carries the paper's battery-power figures
     code = code_version()
     assert len({r.run_id(code) for r in spec.runs}) == 50
 
@@ -108,6 +109,9 @@ def test_more_spec_errors():
         ({"group": []}, "at least one [[group]]"),
         ({"group": [{"name": "g", "sweep": {"seed": [1, 1]}}]}, "is also in group[1]"),
         ({"group": [{"name": "g", "controller": "nosuchmodule:Ctl"}]}, "cannot find module"),
+        ({"group": [{"name": "g", "sensors": 3}]}, "sensors = 3: must be a table of SensorSpec"),
+        ({"group": [{"name": "g", "sensors": {"noise_std": {"heave_acc": -1.0}}}]},
+         "group[1] 'g': sensors: noise_std['heave_acc'] = -1.0 is outside"),
     ]
     for data, words in cases:
         with pytest.raises(SpecError) as e:
@@ -321,3 +325,16 @@ def test_monte_carlo_draws_are_paired_across_schemes_and_reported(tmp_path):
     assert "## Monte-Carlo groups" in md and "| mc | pid | 3 |" in md
     with pytest.raises(SpecError, match="random.n = 0"):
         parse_spec({"group": [{"name": "g", "random": {"n": 0, "seed": {"integers": [0, 5]}}}]})
+
+
+def test_parameter_group_fields_and_the_pmsm_battery_power_reach_the_table(tmp_path):
+    spec = parse_spec({"sim": {"settle_s": 0.2}, "group": [{
+        "name": "g", "road": "bump", "bump_start_m": 2.0, "duration_s": 0.5,
+        "controller": "pid", "sensors": {"noise_std": {"heave_acc": 0.05}, "seed": 2},
+        "sweep": {"actuator": ["lag", "pmsm"]}}]})
+    assert spec.runs[0].scenario.sensors.noise_std == {"heave_acc": 0.05}
+    res = run_batch(spec, tmp_path / "b", InlineExecutor(), progress=lambda *a: None)
+    assert not res.failed, [store.read_row(tmp_path / "b", r)["error"] for r in res.failed]
+    lag, pmsm = store.read_table(tmp_path / "b")
+    assert json.loads(lag["sc_sensors"])["noise_std"] == {"heave_acc": 0.05}
+    assert lag.get("battery_power_rms_W") is None and pmsm["battery_power_rms_W"] > 0

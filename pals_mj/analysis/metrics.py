@@ -170,8 +170,10 @@ def run_metrics(signals: dict[str, np.ndarray], *, torque_limit_Nm: float) -> di
         row.update(rocker_power_rms_W=rms(p), rocker_power_mean_W=float(np.mean(p)),
                    rocker_power_peak_W=float(np.max(np.abs(p))),
                    rocker_energy_J=float(np.trapezoid(p, t)))
-        if "battery_power" in signals:
-            pb = np.asarray(signals["battery_power"], float)
+        pb = np.asarray(signals.get("battery_power", np.nan), float)
+        if pb.ndim == 2:  # per corner: the battery supplies their sum
+            pb = np.sum(pb, axis=1)
+        if pb.shape == t.shape and np.all(np.isfinite(pb)):  # NaN with the lag actuator
             row.update(battery_power_rms_W=rms(pb), battery_power_mean_W=float(np.mean(pb)),
                        battery_power_peak_W=float(np.max(np.abs(pb))),
                        battery_energy_J=float(np.trapezoid(pb, t)))

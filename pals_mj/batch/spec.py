@@ -23,7 +23,7 @@ from pals_mj.scenario import Scenario
 from pals_mj.vehicle.params import ParameterError
 
 __all__ = ["SpecError", "RunSpec", "BatchSpec", "load_spec", "parse_spec", "default_spec_path",
-           "SCENARIO_FIELDS", "RUN_KEYS"]
+           "SCENARIO_FIELDS", "RUN_KEYS", "scenario_from_dict"]
 
 #: Scenario fields a spec may set (every field of Scenario, today's and future ones).
 SCENARIO_FIELDS: dict[str, dataclasses.Field] = {f.name: f for f in dataclasses.fields(Scenario)}
@@ -35,6 +35,27 @@ _GROUP_KEYS = ("name", "sweep", "sim", "random")
 #: Distributions of a [group.random] table: name -> (number of parameters, sampler).
 _DISTRIBUTIONS = ("uniform", "integers", "choice")
 _VEH = "vehicle."
+
+
+def _field_default(f: dataclasses.Field):
+    if f.default is not dataclasses.MISSING:
+        return f.default
+    if f.default_factory is not dataclasses.MISSING:
+        return f.default_factory()
+    return dataclasses.MISSING
+
+
+def scenario_from_dict(d: dict) -> Scenario:
+    """A Scenario from ``dataclasses.asdict`` output: fields whose type is a dataclass
+    (e.g. ``sensors``) are rebuilt from their tables."""
+    kw = {}
+    for k, v in d.items():
+        f = SCENARIO_FIELDS.get(k)
+        default = _field_default(f) if f is not None else dataclasses.MISSING
+        if isinstance(v, dict) and dataclasses.is_dataclass(default):
+            v = type(default)(**v)
+        kw[k] = v
+    return Scenario(**kw)
 
 
 class SpecError(ValueError):
@@ -120,8 +141,19 @@ def _coerce(value: Any, name: str, loc: str) -> Any:
         if not isinstance(value, str):
             raise SpecError(f"{loc} = {value!r}: must be a folder path (a string)")
         return value
-    f = SCENARIO_FIELDS[name]
-    kind = type(f.default) if f.default is not dataclasses.MISSING else str
+    default = _field_default(SCENARIO_FIELDS[name])
+    if dataclasses.is_dataclass(default):
+        # A field that is itself a parameter group (e.g. sensors): a table of its fields.
+        if not isinstance(value, dict):
+            raise SpecError(f"{loc} = {value!r}: must be a table of "
+                            f"{type(default).__name__} fields")
+        try:
+            return type(default)(**value)
+        except TypeError as e:
+            raise SpecError(f"{loc}: {e}") from None
+        except ParameterError as e:
+            raise SpecError(f"{loc}: {e}") from None
+    kind = str if default is dataclasses.MISSING or default is None else type(default)
     return _typed(value, kind, loc)
 
 

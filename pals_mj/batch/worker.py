@@ -6,6 +6,7 @@ run folder whole. Picklable (a module-level function of plain data), so any
 from __future__ import annotations
 
 import dataclasses
+import json
 import os
 import time
 import traceback
@@ -41,7 +42,8 @@ def scenario_row(task: Task) -> dict:
     row = {"run_id": task["run_id"], "group": task["group"]}
     if task.get("draw") is not None:
         row["draw"] = task["draw"]
-    row.update({f"sc_{k}": v for k, v in task["scenario"].items()})
+    row.update({f"sc_{k}": json.dumps(v, sort_keys=True) if isinstance(v, (dict, list)) else v
+                for k, v in task["scenario"].items()})
     row.update({f"veh_{k}": v for k, v in sorted(task.get("vehicle", {}).items())})
     row["controller_dir"] = task["controller_dir"] or ""
     return row
@@ -55,9 +57,10 @@ def execute_run(task: Task) -> dict:
     """
     from pals_mj.analysis.metrics import run_metrics, summary
     from pals_mj.batch.provenance import code_version
+    from pals_mj.batch.spec import scenario_from_dict
     from pals_mj.batch.store import write_run
     from pals_mj.batch.vehicle import apply_overrides
-    from pals_mj.scenario import Scenario, run_scenario
+    from pals_mj.scenario import run_scenario
     from pals_mj.sim.guard import SimulationDiverged
 
     prepare_worker()
@@ -74,7 +77,7 @@ def execute_run(task: Task) -> dict:
         if here != task["code_version"]:
             raise RuntimeError(f"this worker's code version {here} differs from the batch's "
                                f"{task['code_version']}: install the same pals-mj everywhere")
-        sc = Scenario(**task["scenario"])
+        sc = scenario_from_dict(task["scenario"])
         base = apply_overrides(task["vehicle"]) if task.get("vehicle") else None
         result = run_scenario(sc, vehicle=base, controller_dir=task["controller_dir"],
                               config_overrides=task["sim"] or None)

@@ -57,6 +57,8 @@ def paper_table(rows: list[dict]) -> list[dict]:
             hit = _ok(rows, pn.road, pn.scheme, pn.sprung_mass_kg)
             if hit:
                 ours = hit[0].get(pn.column)
+                ours = ours * pn.scale if isinstance(ours, float) else None
+                note = pn.missing if ours is None else ""
             else:
                 note = "not in this batch"
         if ours is None or (isinstance(ours, float) and math.isnan(ours)):

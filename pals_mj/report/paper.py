@@ -34,6 +34,8 @@ class PaperNumber:
     sprung_mass_kg: float | None = None
     missing: str = ""
     """Why ours is not there yet."""
+    scale: float = 1.0
+    """Table column times this = the number in ``unit`` (W -> kW: 1e-3)."""
 
 
 def _psd(scheme, mass_name, m, paper):
@@ -46,7 +48,7 @@ def _bump(what, column, scheme, mass_name, m, paper):
                        mass_name, paper, "%", "bump", column, m)
 
 
-_NO_POWER = "battery power needs the PMSM/battery model (actuator-chain issue)"
+_NO_POWER = "battery power needs actuator = 'pmsm' in the batch's bump runs"
 _NO_MANOEUVRE = "handling manoeuvres are not in Scenario yet (handling issue)"
 
 PAPER_NUMBERS: tuple[PaperNumber, ...] = (
@@ -59,9 +61,11 @@ PAPER_NUMBERS: tuple[PaperNumber, ...] = (
                                     vals, strict=True)
       for w, c, v in (("z_s''", "heave_acc_p2p_impr_pct", vz),
                       ("Delta l_t1 (FL tire)", "tire_defl_FL_p2p_impr_pct", vt))],
-    *[PaperNumber("bump: RMS battery power", s, mn, v, "kW", missing=_NO_POWER)
+    *[PaperNumber("bump 0.05 x 2 m, 20 km/h: RMS battery power", s, mn, v, "kW", "bump",
+                  "battery_power_rms_W", m, missing=_NO_POWER, scale=1e-3)
       for s, vals in (("hinf", (0.39, 0.51, 0.30)), ("mu", (0.58, 0.51, 0.59)))
-      for mn, v in zip(("M_min", "M_nom", "M_max"), vals, strict=True)],
+      for (mn, m), v in zip((("M_min", M_MIN), ("M_nom", M_NOM), ("M_max", M_MAX)), vals,
+                            strict=True)],
     PaperNumber("steady-state cornering 100 km/h (ISO 4138): chassis levelled up to a_y",
                 "pid", "M_nom", 4.0, "m/s^2", missing=_NO_MANOEUVRE),
     *[PaperNumber("step steer to a_y = 8 m/s^2 (ISO 7401): roll reduction", s, "M_nom", v, "%",
