@@ -12,6 +12,7 @@ qualitative claims with the numbers that judge them, and PNG figures:
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 
@@ -204,6 +205,10 @@ def build_report(batch_dir: str | Path, out_dir: str | Path | None = None) -> Pa
     rows = store.read_table(b)
     out = Path(out_dir) if out_dir is not None else b / "report"
     table = paper_table(rows)
+    try:
+        meta = json.loads((b / "batch.json").read_text())
+    except (OSError, ValueError):
+        meta = {}
     with staged_dir(out, replace=True) as tmp:
         figs = _figures(b, rows, tmp)
         md = ["# Paper (Feng et al., Sec. IV) beside this batch", "",
@@ -211,10 +216,16 @@ def build_report(batch_dir: str | Path, out_dir: str | Path | None = None) -> Pa
               f"{sum(r.get('status') == 'ok' for r in rows)} ok. Reductions are against the "
               "passive car of the same road and sprung mass (positive = better). Band of a "
               "reproduction: " + ", ".join(f"±{v:g} {k}" for k, v in BANDS.items()) + ".", "",
+              f"Code version `{meta.get('code_version', '?')}`, git revision "
+              f"`{(meta.get('git') or {}).get('revision', '?')}`. Our numbers are those of the "
+              "controller files this batch ran (their hashes are part of each run id): they "
+              "move when the controllers are re-synthesized or retuned (docs/control.md), and "
+              "where they differ from the paper's, the reason is for the controller work to "
+              "measure; this table only sets them side by side.", "",
               "| case | scheme | M_s | paper | ours | ours − paper | verdict | note |",
               "| --- | --- | --- | --- | --- | --- | --- | --- |"]
         for r in table:
-            d = "" if r["diff"] is None else f"{r['diff']:+.1f}"
+            d = "" if r["diff"] is None else f"{r['diff']:+.{2 if r['unit'] == 'kW' else 1}f}"
             md.append(f"| {r['case']} | {r['scheme']} | {r['mass']} | "
                       f"{_fmt(r['paper'], r['unit'])} | {_fmt(r['ours'], r['unit'])} | {d} | "
                       f"{r['verdict']} | {r['note']} |")
