@@ -110,6 +110,7 @@ def test_more_spec_errors():
         ({"group": [{"name": "g", "sweep": {"seed": [1, 1]}}]}, "is also in group[1]"),
         ({"group": [{"name": "g", "controller": "nosuchmodule:Ctl"}]}, "cannot find module"),
         ({"group": [{"name": "g", "sensors": 3}]}, "sensors = 3: must be a table of SensorSpec"),
+        ({"group": [{"name": "g", "vehicle": 3}]}, "vehicle = 3: must be a table of vehicle"),
         ({"group": [{"name": "g", "sensors": {"noise_std": {"heave_acc": -1.0}}}]},
          "group[1] 'g': sensors: noise_std['heave_acc'] = -1.0 is outside"),
     ]

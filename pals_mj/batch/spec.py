@@ -137,6 +137,9 @@ def _coerce(value: Any, name: str, loc: str) -> Any:
         except ValueError as e:
             raise SpecError(f"{loc}: unknown vehicle parameter ({e})") from None
         return _typed(value, kind, loc)
+    if name == "vehicle":
+        raise SpecError(f"{loc} = {value!r}: must be a table of vehicle parameters "
+                        "(dotted VehicleParams paths, damper scales)")
     if name == "controller_dir":
         if not isinstance(value, str):
             raise SpecError(f"{loc} = {value!r}: must be a folder path (a string)")
