@@ -67,6 +67,16 @@ def test_default_spec_is_the_papers_section_iv_ride_part():
     assert len({r.run_id(code) for r in spec.runs}) == 50
 
 
+def test_shipped_monte_carlo_spec_draws_payload_dampers_and_seeds():
+    spec = load_spec("monte_carlo")
+    assert len(spec.runs) == 100 and {r.draw for r in spec.runs} == set(range(20))
+    masses = {r.scenario.sprung_mass_kg for r in spec.runs}
+    assert len(masses) == 20 and min(masses) >= 2403 and max(masses) <= 2997
+    assert len({r.scenario.seed for r in spec.runs}) == 20
+    assert all(0.7 <= r.vehicle[k] <= 1.3 for r in spec.runs
+               for k in ("front_damper_scale", "rear_damper_scale"))
+
+
 BAD_SPECS = [
     # (what to change in the tiny spec, the words the error must contain)
     ('controller = ["passive", "skyhook"]', "sweep.controller[1] = 'skyhook': unknown scheme"),

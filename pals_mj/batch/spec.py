@@ -23,6 +23,7 @@ from pals_mj.scenario import Scenario
 from pals_mj.vehicle.params import ParameterError
 
 __all__ = ["SpecError", "RunSpec", "BatchSpec", "load_spec", "parse_spec", "default_spec_path",
+           "shipped_specs",
            "SCENARIO_FIELDS", "RUN_KEYS", "scenario_from_dict"]
 
 #: Scenario fields a spec may set (every field of Scenario, today's and future ones).
@@ -109,9 +110,18 @@ def default_spec_path() -> Path:
     return Path(str(resources.files("pals_mj.batch").joinpath("section_iv.toml")))
 
 
+def shipped_specs() -> dict[str, Path]:
+    """The specs shipped with the package, by name (``section_iv``, ``monte_carlo``)."""
+    root = Path(str(resources.files("pals_mj.batch")))
+    return {p.stem: p for p in sorted(root.glob("*.toml"))}
+
+
 def load_spec(path: str | Path | None = None) -> BatchSpec:
-    """Read and validate a spec file (default: :func:`default_spec_path`)."""
+    """Read and validate a spec file (default: :func:`default_spec_path`); a name of
+    :func:`shipped_specs` that is not a file here means the shipped spec."""
     p = Path(path) if path is not None else default_spec_path()
+    if path is not None and not p.exists() and str(path) in shipped_specs():
+        p = shipped_specs()[str(path)]
     try:
         text = p.read_text()
     except OSError as e:

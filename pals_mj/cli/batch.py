@@ -20,7 +20,8 @@ EXIT_LOST, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 1, 2, 130
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("spec", nargs="?", default=None,
-                   help="TOML batch spec (default: the shipped Section IV spec)")
+                   help="TOML batch spec, or a shipped one by name: section_iv (the default, "
+                   "the paper's Section IV ride part), monte_carlo")
     p.add_argument("--out", default=None,
                    help="batch folder (default batches/<spec name>); reruns resume in it")
     p.add_argument("--workers", type=int, default=None,
