@@ -7,7 +7,9 @@ qualitative claims with the numbers that judge them, and PNG figures:
 * ``psd_heave_acc_nominal.png``: z_s'' PSD on the class C road at M_nom, each scheme;
 * ``rms_over_payload.png``: z_s'' RMS (and a_w) over payload on the class C road;
 * ``psd4hz_over_payload.png``: z_s'' PSD at 4 Hz over payload;
-* ``bump_p2p_over_payload.png``: bump peak-to-peak of z_s'' and of the FL tire deflection.
+* ``bump_p2p_over_payload.png``: bump peak-to-peak of z_s'' and of the FL tire deflection;
+* ``bump_time_history_nominal.png``: bump time histories at M_nom (z_s'', FL tire
+  deflection, battery power where the runs have it).
 """
 
 from __future__ import annotations
@@ -141,6 +143,38 @@ def _figures(batch_dir: Path, rows: list[dict], folder: Path) -> list[str]:
         fig.savefig(folder / "psd_heave_acc_nominal.png", dpi=110)
         plt.close(fig)
         written.append("psd_heave_acc_nominal.png")
+
+    bump = []
+    for s in SCHEMES:
+        hit = _ok(rows, "bump", s, M_NOM)
+        p = store.run_path(batch_dir, hit[0]["run_id"]) / "timeseries.npz" if hit else None
+        if p is not None and p.is_file():
+            with np.load(p) as z:
+                bump.append((s, z["t"], z["heave_acc"], z["tire_defl"][:, 0],
+                             z["battery_power"].sum(axis=1) if "battery_power" in z.files
+                             else None))
+    if bump:
+        has_power = any(b[4] is not None and np.all(np.isfinite(b[4])) for b in bump)
+        n = 3 if has_power else 2
+        fig, axes = plt.subplots(n, 1, figsize=(8, 2.6 * n), sharex=True)
+        for s, t, acc, dlt, pw in bump:
+            axes[0].plot(t, acc, label=s, lw=1)
+            axes[1].plot(t, dlt * 1e3, label=s, lw=1)
+            if has_power and pw is not None and np.all(np.isfinite(pw)):
+                axes[2].plot(t, pw / 1e3, label=s, lw=1)
+        axes[0].set(ylabel="z_s'' (m/s^2)",
+                    title=f"bump 0.05 x 2 m, 20 km/h, M_s = {M_NOM:g} kg")
+        axes[1].set(ylabel="FL tire defl. (mm)")
+        if has_power:
+            axes[2].set(ylabel="battery power (kW)")
+        axes[-1].set(xlabel="t (s)")
+        for ax in axes:
+            ax.grid(True, alpha=0.3)
+        axes[0].legend(ncol=5, fontsize=8)
+        fig.tight_layout()
+        fig.savefig(folder / "bump_time_history_nominal.png", dpi=110)
+        plt.close(fig)
+        written.append("bump_time_history_nominal.png")
 
     def over_payload(road, panels, name, title):
         if not _ok(rows, road):
