@@ -349,3 +349,23 @@ def test_parameter_group_fields_and_the_pmsm_battery_power_reach_the_table(tmp_p
     lag, pmsm = store.read_table(tmp_path / "b")
     assert json.loads(lag["sc_sensors"])["noise_std"] == {"heave_acc": 0.05}
     assert lag.get("battery_power_rms_W") is None and pmsm["battery_power_rms_W"] > 0
+
+
+def test_user_controller_files_resolve_against_the_spec_folder(tmp_path):
+    import shutil
+
+    shutil.copy(ROOT / "examples" / "skyhook.py", tmp_path / "sky.py")
+    shutil.copy(ROOT / "assets" / "mu.json", tmp_path / "my_mu.json")
+    spec = parse_spec({"group": [{"name": "g", "sweep": {
+        "controller": ["sky.py:Skyhook", "my_mu.json"]}}]}, base_dir=tmp_path)
+    assert [r.scenario.controller for r in spec.runs] == [
+        f"{(tmp_path / 'sky.py').resolve()}:Skyhook", str((tmp_path / "my_mu.json").resolve())]
+    ids = [r.run_id("x") for r in spec.runs]
+    (tmp_path / "my_mu.json").write_text((tmp_path / "my_mu.json").read_text() + " ")
+    again = parse_spec({"group": [{"name": "g", "sweep": {
+        "controller": ["sky.py:Skyhook", "my_mu.json"]}}]}, base_dir=tmp_path)
+    assert [r.run_id("x") for r in again.runs] == [ids[0], again.runs[1].run_id("x")]
+    assert again.runs[1].run_id("x") != ids[1]  # the controller file is part of the id
+    for bad, words in (("nope.json", "controller file"), ("nope.py:K", "no such file")):
+        with pytest.raises(SpecError, match=words):
+            parse_spec({"group": [{"name": "g", "controller": bad}]}, base_dir=tmp_path)

@@ -232,23 +232,44 @@ def _check_sim(sim: Any, loc: str) -> dict:
     return dict(sim)
 
 
+def _resolve_controller(name: str, base: Path) -> str:
+    """A controller name with its file (``FILE.json``, ``path/file.py:Class``) made absolute
+    against the spec's folder, so that every worker finds the same file."""
+    if name.endswith(".json"):
+        p = Path(name)
+        return str((p if p.is_absolute() else base / p).resolve())
+    mod, sep, cls = name.partition(":")
+    if sep and mod.endswith(".py"):
+        p = Path(mod)
+        return f"{(p if p.is_absolute() else base / p).resolve()}:{cls}"
+    return name
+
+
 def _check_controller(name: str, controller_dir: str | None, loc: str) -> None:
     from pals_mj.controllers.runtime.registry import CONTROLLER_NAMES, controller_file_path
 
+    if name.endswith(".json"):
+        if not Path(name).is_file():
+            raise SpecError(f"{loc}: controller file {name} not found")
+        return
     if ":" in name:
         mod, _, cls = name.partition(":")
+        if not cls:
+            raise SpecError(f"{loc} = {name!r}: needs 'module:Class' or 'file.py:Class'")
+        if mod.endswith(".py"):
+            if not Path(mod).is_file():
+                raise SpecError(f"{loc} = {name!r}: no such file {mod}")
+            return
         try:
             spec = importlib.util.find_spec(mod)
         except (ImportError, ValueError):
             spec = None
         if spec is None:
             raise SpecError(f"{loc} = {name!r}: cannot find module {mod!r}")
-        if not cls:
-            raise SpecError(f"{loc} = {name!r}: needs 'module:Class'")
         return
     if name not in CONTROLLER_NAMES:
         raise SpecError(f"{loc} = {name!r}: unknown scheme; one of {', '.join(CONTROLLER_NAMES)} "
-                        "or 'module:Class'")
+                        "or 'module:Class', 'file.py:Class', 'FILE.json'")
     for kind in ("hinf", "mu"):
         if kind in name.split("-"):
             p = controller_file_path(kind, controller_dir)
@@ -257,21 +278,31 @@ def _check_controller(name: str, controller_dir: str | None, loc: str) -> None:
                                 f"(pals synth --kind {kind}, or set controller_dir)")
 
 
+def _sha(p: Path) -> str:
+    return hashlib.sha256(p.read_bytes()).hexdigest()
+
+
 def _controller_file_hashes(name: str, controller_dir: str | None) -> dict:
-    """SHA-256 of the controller files a run reads (robust schemes) or of a user's module."""
+    """SHA-256 of the files a run's controller reads: the robust schemes' controller files,
+    a FILE.json, a user's module or file."""
     from pals_mj.controllers.runtime.registry import controller_file_path
 
-    out = {}
+    if name.endswith(".json"):
+        return {"file": _sha(Path(name))} if Path(name).is_file() else {}
     if ":" in name:
-        spec = importlib.util.find_spec(name.partition(":")[0])
+        mod = name.partition(":")[0]
+        if mod.endswith(".py"):
+            return {"module": _sha(Path(mod))} if Path(mod).is_file() else {}
+        spec = importlib.util.find_spec(mod)
         if spec is not None and spec.origin and Path(spec.origin).is_file():
-            out["module"] = hashlib.sha256(Path(spec.origin).read_bytes()).hexdigest()
-        return out
+            return {"module": _sha(Path(spec.origin))}
+        return {}
+    out = {}
     for kind in ("hinf", "mu"):
         if kind in name.split("-"):
             p = controller_file_path(kind, controller_dir)
             if p.is_file():
-                out[kind] = hashlib.sha256(p.read_bytes()).hexdigest()
+                out[kind] = _sha(p)
     return out
 
 
@@ -347,6 +378,8 @@ def parse_spec(data: dict, *, text: str | None = None, base_dir: str | Path | No
                     raise SpecError(f"{loc}: {origin['controller_dir']} = {cdir!r}: "
                                     "no such folder")
                 cdir = str(cpath.resolve())
+            if isinstance(kw.get("controller"), str):
+                kw["controller"] = _resolve_controller(kw["controller"], base)
             try:
                 sc = Scenario(**kw)
             except ParameterError as e:
