@@ -176,11 +176,13 @@ def test_killed_batch_resumes_without_redoing_or_losing_a_run(tmp_path):
     n = len(spec.runs)
     out = tmp_path / "batch"
     proc = _pals_batch(spec_path, out)
-    deadline = time.monotonic() + 90
-    while len(_complete(out)) < 2 and time.monotonic() < deadline and proc.poll() is None:
-        time.sleep(0.02)
-    os.killpg(proc.pid, signal.SIGKILL)  # the batch and its workers, really killed
-    proc.wait()
+    try:
+        deadline = time.monotonic() + 90
+        while len(_complete(out)) < 2 and time.monotonic() < deadline and proc.poll() is None:
+            time.sleep(0.02)
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)  # the batch and its workers, really killed
+        proc.wait()
     time.sleep(0.2)
     done = _complete(out)
     print(f"killed with {len(done)} of {n} runs complete")
@@ -198,7 +200,12 @@ def test_killed_batch_resumes_without_redoing_or_losing_a_run(tmp_path):
     before = {rid: (store.run_path(out, rid) / "run.json").stat() for rid in done}
 
     proc = _pals_batch(spec_path, out)
-    _, err = proc.communicate(timeout=120)
+    try:
+        _, err = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:  # never leave the batch we started running
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
     assert proc.returncode == 0, err
     assert f"{n - len(done)} run, {len(done)} already finished" in err, err
     for rid, st in before.items():  # no finished run recomputed or rewritten
