@@ -169,6 +169,15 @@ def _pals_batch(spec, out, *extra):
                             start_new_session=True)
 
 
+def _kill_group(proc):
+    """SIGKILL the process group of a batch this test started (the batch and its workers)."""
+    try:
+        os.killpg(proc.pid, signal.SIGKILL)
+    except ProcessLookupError:
+        pass
+    proc.wait()
+
+
 def test_killed_batch_resumes_without_redoing_or_losing_a_run(tmp_path):
     spec_path = _spec_file(tmp_path, duration=1.0, controllers=("passive", "hinf", "pid-mu"),
                            masses=(2403, 2700, 2997))
@@ -181,8 +190,7 @@ def test_killed_batch_resumes_without_redoing_or_losing_a_run(tmp_path):
         while len(_complete(out)) < 2 and time.monotonic() < deadline and proc.poll() is None:
             time.sleep(0.02)
     finally:
-        os.killpg(proc.pid, signal.SIGKILL)  # the batch and its workers, really killed
-        proc.wait()
+        _kill_group(proc)  # the batch and its workers, really killed
     time.sleep(0.2)
     done = _complete(out)
     print(f"killed with {len(done)} of {n} runs complete")
@@ -204,8 +212,7 @@ def test_killed_batch_resumes_without_redoing_or_losing_a_run(tmp_path):
         _, err = proc.communicate(timeout=120)
     finally:
         if proc.poll() is None:  # never leave the batch we started running
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait()
+            _kill_group(proc)
     assert proc.returncode == 0, err
     assert f"{n - len(done)} run, {len(done)} already finished" in err, err
     for rid, st in before.items():  # no finished run recomputed or rewritten
