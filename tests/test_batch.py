@@ -383,3 +383,34 @@ def test_user_controller_files_resolve_against_the_spec_folder(tmp_path):
     for bad, words in (("nope.json", "controller file"), ("nope.py:K", "no such file")):
         with pytest.raises(SpecError, match=words):
             parse_spec({"group": [{"name": "g", "controller": bad}]}, base_dir=tmp_path)
+
+
+def test_a_lost_dask_worker_costs_nothing(tmp_path):
+    """A worker process killed in the middle of a run: Dask's nanny restarts it and the run
+    is done again on a worker; every run ends finished, none twice in the table."""
+    flag = tmp_path / "killed-once"
+    (tmp_path / "killer.py").write_text(textwrap.dedent(f"""
+        import os, signal
+        from pathlib import Path
+
+        class Killer:
+            name = "killer"
+            def reset(self, control_period_s):
+                pass
+            def step(self, meas):
+                flag = Path({str(flag)!r})
+                if meas.t > 0.1 and not flag.exists():
+                    flag.write_text(str(os.getpid()))
+                    os.kill(os.getpid(), signal.SIGKILL)  # this worker process dies here
+                return [0.0, 0.0, 0.0, 0.0]
+    """))
+    spec = load_spec(_spec_file(tmp_path, controllers=("passive", "killer.py:Killer"),
+                                masses=(2700,)))
+    with dask_executor(workers=2) as ex:
+        res = run_batch(spec, tmp_path / "b", ex, progress=lambda *a: None)
+    assert flag.exists()  # a worker really died
+    killed_pid = int(flag.read_text())
+    assert res.complete and not res.failed and len(res.computed) == 2, res.lost
+    pids = {store.read_run_json(tmp_path / "b", r)["worker_pid"] for r in res.run_ids}
+    assert killed_pid not in pids
+    assert [r["status"] for r in store.read_table(tmp_path / "b")] == ["ok", "ok"]
