@@ -302,7 +302,8 @@ def test_report_has_a_row_for_every_number_of_the_papers_table(tmp_path):
     store.write_table(b, add_improvements(rows))
     out = build_report(b)
     md = (out / "report.md").read_text()
-    table = [ln for ln in md.splitlines() if ln.startswith("| ") and "---" not in ln][1:]
+    head = md.split("## Qualitative claims")[0]  # the paper table
+    table = [ln for ln in head.splitlines() if ln.startswith("| ") and "---" not in ln][1:]
     assert len(table) == 32
     hinf_nom = next(ln for ln in table if "PSD reduction" in ln and "| hinf | M_nom |" in ln)
     assert "| 14.1 dB | 10.0 dB | -4.1 | outside band |" in hinf_nom

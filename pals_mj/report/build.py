@@ -266,6 +266,21 @@ def build_report(batch_dir: str | Path, out_dir: str | Path | None = None) -> Pa
         md += ["", "## Qualitative claims", ""]
         q = _qualitative(rows)
         md += [f"* **{c}**: {t}" for c, t in q] or ["* not yet (needs the class C runs)"]
+        beyond = [("heave_acc_aw_wk_impr_pct", "a_w (W_k) reduction %"),
+                  ("heave_acc_rms_1_8hz_impr_pct", "1-8 Hz RMS reduction %"),
+                  ("heave_acc_psd_band_impr_db", "3.5-4.5 Hz PSD reduction dB"),
+                  ("a_v_comfort_impr_pct", "a_v reduction %")]
+        crows = [r for s in SCHEMES[1:] for m in (M_MIN, M_NOM, M_MAX)
+                 for r in _ok(rows, "iso8608", s, m)[:1]]
+        if crows:
+            md += ["", "## Beyond the paper: ISO 2631-1 comfort and band metrics, class C, "
+                   "100 km/h (against passive)", "",
+                   "| scheme | M_s (kg) | " + " | ".join(h for _, h in beyond) + " |",
+                   "| --- | --- |" + " --- |" * len(beyond)]
+            for r in crows:
+                cells = [_fmt(r.get(c), "").strip() for c, _ in beyond]
+                md.append(f"| {r['sc_controller']} | {r['sc_sprung_mass_kg']:g} | "
+                          + " | ".join(cells) + " |")
         mc = monte_carlo(rows)
         if mc:
             md += ["", "## Monte-Carlo groups: median [5 %, 95 %] over the draws", "",
