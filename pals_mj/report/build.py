@@ -9,7 +9,9 @@ qualitative claims with the numbers that judge them, and PNG figures:
 * ``psd4hz_over_payload.png``: z_s'' PSD at 4 Hz over payload;
 * ``bump_p2p_over_payload.png``: bump peak-to-peak of z_s'' and of the FL tire deflection;
 * ``bump_time_history_nominal.png``: bump time histories at M_nom (z_s'', FL tire
-  deflection, battery power where the runs have it).
+  deflection, battery power where the runs have it);
+* ``rms_improvement_bars.png``: RMS improvement over passive per scheme at M_min,
+  M_nom, M_max (class C).
 """
 
 from __future__ import annotations
@@ -175,6 +177,31 @@ def _figures(batch_dir: Path, rows: list[dict], folder: Path) -> list[str]:
         fig.savefig(folder / "bump_time_history_nominal.png", dpi=110)
         plt.close(fig)
         written.append("bump_time_history_nominal.png")
+
+    bars = [("heave_acc_rms_impr_pct", "heave acc"), ("pitch_acc_rms_impr_pct", "pitch acc"),
+            ("roll_acc_rms_impr_pct", "roll acc"), ("heave_acc_aw_wk_impr_pct", "a_w (W_k)")]
+    active = [s for s in SCHEMES[1:] if _ok(rows, "iso8608", s, M_NOM)]
+    if active:
+        fig, axes = plt.subplots(1, 3, figsize=(13, 3.8), sharey=True)
+        width = 0.8 / len(active)
+        for ax, (mname, m) in zip(axes, (("M_min", M_MIN), ("M_nom", M_NOM), ("M_max", M_MAX)),
+                                  strict=True):
+            for j, s in enumerate(active):
+                hit = _ok(rows, "iso8608", s, m)
+                vals = [hit[0].get(c, np.nan) if hit else np.nan for c, _ in bars]
+                ax.bar(np.arange(len(bars)) + (j - (len(active) - 1) / 2) * width, vals,
+                       width, label=s)
+            ax.set_xticks(np.arange(len(bars)), [b for _, b in bars], fontsize=8)
+            ax.axhline(0, color="k", lw=0.6)
+            ax.set(title=f"{mname} = {m:g} kg")
+            ax.grid(True, axis="y", alpha=0.3)
+        axes[0].set(ylabel="RMS reduction vs passive (%)")
+        axes[0].legend(fontsize=8)
+        fig.suptitle("class C, 100 km/h: RMS improvement over passive")
+        fig.tight_layout()
+        fig.savefig(folder / "rms_improvement_bars.png", dpi=110)
+        plt.close(fig)
+        written.append("rms_improvement_bars.png")
 
     def over_payload(road, panels, name, title):
         if not _ok(rows, road):
