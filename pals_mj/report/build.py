@@ -188,7 +188,8 @@ def _figures(batch_dir: Path, rows: list[dict], folder: Path) -> list[str]:
                                   strict=True):
             for j, s in enumerate(active):
                 hit = _ok(rows, "iso8608", s, m)
-                vals = [hit[0].get(c, np.nan) if hit else np.nan for c, _ in bars]
+                vals = [v if isinstance(v := (hit[0].get(c) if hit else None), float)
+                        else np.nan for c, _ in bars]
                 ax.bar(np.arange(len(bars)) + (j - (len(active) - 1) / 2) * width, vals,
                        width, label=s)
             ax.set_xticks(np.arange(len(bars)), [b for _, b in bars], fontsize=8)
