@@ -19,7 +19,7 @@ from pals_mj.batch.runner import run_batch
 from pals_mj.batch.spec import SpecError, load_spec, parse_spec
 from pals_mj.cli import main as pals
 from pals_mj.controllers.runtime.registry import CONTROLLER_NAMES
-from pals_mj.vehicle.params import PAYLOAD_SWEEP_KG
+from pals_mj.vehicle.params import PAYLOAD_SWEEP_KG, SPRUNG_MASS_NOMINAL_KG
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -48,12 +48,17 @@ def _spec_file(tmp_path, name="spec.toml", duration=0.5, controllers=("passive",
 
 
 # ------------------------------------------------------------------ the spec
-def test_default_spec_is_the_papers_section_iv_ride_part():
+def test_default_spec_is_the_papers_section_iv():
     spec = load_spec()
-    assert len(spec.runs) == 50
+    assert len(spec.runs) == 62
     groups = {r.group for r in spec.runs}
-    assert groups == {"random-C", "bump"}
-    for g in groups:
+    assert groups == {"random-C", "bump", "steady-cornering", "step-steer", "brake-in-turn"}
+    for g in ("steady-cornering", "step-steer", "brake-in-turn"):
+        runs = [r for r in spec.runs if r.group == g]
+        assert [r.scenario.controller for r in runs] == ["passive", "pid", "pid-hinf", "pid-mu"]
+        assert {(r.scenario.manoeuvre, r.scenario.sprung_mass_kg, r.scenario.actuator)
+                for r in runs} == {(g, SPRUNG_MASS_NOMINAL_KG, "pmsm")}
+    for g in ("random-C", "bump"):
         runs = [r for r in spec.runs if r.group == g]
         assert {r.scenario.controller for r in runs} == {"passive", "hinf", "mu", "pid-hinf",
                                                          "pid-mu"}
@@ -64,7 +69,7 @@ def test_default_spec_is_the_papers_section_iv_ride_part():
     assert (b.road, b.bump_height_m, b.bump_length_m, b.speed_kmh) == ("bump", 0.05, 2.0, 20.0)
     assert b.actuator == "pmsm"  # the bump carries the paper's battery-power figures
     code = code_version()
-    assert len({r.run_id(code) for r in spec.runs}) == 50
+    assert len({r.run_id(code) for r in spec.runs}) == 62
 
 
 def test_shipped_monte_carlo_spec_draws_payload_dampers_and_seeds():
@@ -415,3 +420,17 @@ def test_a_lost_dask_worker_costs_nothing(tmp_path):
     pids = {store.read_run_json(tmp_path / "b", r)["worker_pid"] for r in res.run_ids}
     assert killed_pid not in pids
     assert [r["status"] for r in store.read_table(tmp_path / "b")] == ["ok", "ok"]
+
+
+def test_a_manoeuvre_run_gets_its_handling_figures(tmp_path):
+    spec = parse_spec({"sim": {"settle_s": 0.2}, "group": [{
+        "name": "ss", "road": "flat", "manoeuvre": "step-steer", "speed_kmh": 100,
+        "duration_s": 3.5, "steering_wheel_angle_deg": 30,
+        "sweep": {"controller": ["passive", "pid"]}}]})
+    assert spec.runs[0].scenario.steering_wheel_angle_deg == 30.0  # optional float field
+    run_batch(spec, tmp_path / "b", InlineExecutor(), progress=lambda *a: None)
+    passive, pid = store.read_table(tmp_path / "b")
+    assert passive["status"] == pid["status"] == "ok"
+    assert passive["hd_steady_lateral_acc"] > 1.0 and passive["hd_roll_peak_rad"] > 0
+    assert pid["hd_roll_peak_rad"] < passive["hd_roll_peak_rad"]  # PALS-PID levels the body
+    assert pid["hd_roll_peak_rad_impr_pct"] > 0

@@ -32,7 +32,7 @@ __all__ = [
     "IMPROVEMENT_METRICS",
     "rms", "peak_to_peak", "welch_psd", "psd_at", "band_mean_psd", "band_rms",
     "improvement_pct", "improvement_db", "saturation_fraction", "run_metrics",
-    "add_improvements", "summary",
+    "add_improvements", "manoeuvre_metrics", "summary",
 ]
 
 #: Welch segment length (s): Hann windows, 50 % overlap, mean averaging.
@@ -176,10 +176,40 @@ def run_metrics(signals: dict[str, np.ndarray], *, torque_limit_Nm: float) -> di
         if pb.shape == t.shape and np.all(np.isfinite(pb)):  # NaN with the lag actuator
             row.update(battery_power_rms_W=rms(pb), battery_power_mean_W=float(np.mean(pb)),
                        battery_power_peak_W=float(np.max(np.abs(pb))),
+                       battery_power_max_W=float(np.max(pb)),
                        battery_energy_J=float(np.trapezoid(pb, t)))
     row["loop_gap_max_m"] = float(np.max(signals["loop_gap"]))
     row["min_tire_load_N"] = float(np.min(signals["tire_load"]))
     return row
+
+
+def manoeuvre_metrics(signals: dict[str, np.ndarray], scenario, *, torque_limit_Nm: float
+                      ) -> dict[str, float]:
+    """The handling figures of a manoeuvre run (:mod:`pals_mj.analysis.handling`), flat,
+    prefixed ``hd_``: ISO 4138 gradients and the a_y of the first torque saturation, ISO
+    7401 steady values, response times, overshoots and roll, ISO 7975 means. Empty for
+    a straight run; figures that cannot be formed are left out, with the reason in
+    ``hd_error``."""
+    m = getattr(scenario, "manoeuvre", "none")
+    if m == "none":
+        return {}
+    from pals_mj.analysis import handling
+
+    try:
+        if m == "steady-cornering":
+            f = handling.steady_cornering_figures(signals, torque_limit_Nm=torque_limit_Nm)
+        elif m == "step-steer":
+            from pals_mj.drivers.manoeuvres import STEP_STEER_START_S
+
+            f = handling.step_steer_figures(signals, STEP_STEER_START_S)
+        elif m == "brake-in-turn":
+            f = handling.brake_in_turn_figures(signals, scenario.brake_start_s)
+        else:
+            return {}
+    except (ValueError, IndexError) as e:
+        return {"hd_error": f"{type(e).__name__}: {e}"}
+    return {f"hd_{k}": (float("nan") if v is None else float(v)) for k, v in f.items()
+            if v is None or isinstance(v, (int, float))}
 
 
 #: Metrics compared with the passive car, and whether each is a power quantity (dB = 10 log)
@@ -191,6 +221,9 @@ IMPROVEMENT_METRICS: dict[str, bool] = {
     "a_v_comfort": False,
     **{f"{k}_{m}": False for k in _ANGLES for m in ("rms", "p2p", "maxabs")},
     **{f"tire_defl_{c}_{m}": False for c in CORNERS for m in ("rms", "p2p")},
+    "hd_roll_peak_rad": False,
+    "hd_roll_steady_rad": False,
+    "hd_mean_pitch_rad": False,
 }
 
 

@@ -28,6 +28,7 @@ __all__ = ["SpecError", "RunSpec", "BatchSpec", "load_spec", "parse_spec", "defa
 
 #: Scenario fields a spec may set (every field of Scenario, today's and future ones).
 SCENARIO_FIELDS: dict[str, dataclasses.Field] = {f.name: f for f in dataclasses.fields(Scenario)}
+_HINTS = {f.name: f.type for f in dataclasses.fields(Scenario)}
 #: Keys of a run that are not Scenario fields: run_scenario's controller folder, and the
 #: table of vehicle-parameter overrides (pals_mj.batch.vehicle).
 RUN_KEYS = ("controller_dir", "vehicle")
@@ -166,7 +167,11 @@ def _coerce(value: Any, name: str, loc: str) -> Any:
             raise SpecError(f"{loc}: {e}") from None
         except ParameterError as e:
             raise SpecError(f"{loc}: {e}") from None
-    kind = str if default is dataclasses.MISSING or default is None else type(default)
+    if default is None:  # an optional field: its annotation says what it takes
+        hint = str(_HINTS.get(name, ""))
+        kind = float if "float" in hint else int if "int" in hint else str
+    else:
+        kind = str if default is dataclasses.MISSING else type(default)
     return _typed(value, kind, loc)
 
 

@@ -55,7 +55,7 @@ def execute_run(task: Task) -> dict:
     A run that raises (diverged, a controller error, anything) is written as a
     finished run with its status and message; it does not stop the batch.
     """
-    from pals_mj.analysis.metrics import run_metrics, summary
+    from pals_mj.analysis.metrics import manoeuvre_metrics, run_metrics, summary
     from pals_mj.batch.provenance import code_version
     from pals_mj.batch.spec import scenario_from_dict
     from pals_mj.batch.store import write_run
@@ -86,6 +86,7 @@ def execute_run(task: Task) -> dict:
         metrics = summary(signals)
         row.update(status="ok", error="")
         row.update(run_metrics(signals, torque_limit_Nm=vp.actuator.peak_torque_Nm))
+        row.update(manoeuvre_metrics(signals, sc, torque_limit_Nm=vp.actuator.peak_torque_Nm))
         run_json.update(meta=result.meta)
     except SimulationDiverged as e:
         row.update(status="diverged", error=str(e))

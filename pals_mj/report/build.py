@@ -25,7 +25,7 @@ import numpy as np
 from pals_mj.analysis.metrics import PSD_FREQ_HZ, welch_psd
 from pals_mj.batch import store
 from pals_mj.outputs import staged_dir
-from pals_mj.report.paper import BANDS, M_MAX, M_MIN, M_NOM, PAPER_NUMBERS
+from pals_mj.report.paper import BANDS, M_MAX, M_MIN, M_NOM, MANOEUVRE_CASES, PAPER_NUMBERS
 
 __all__ = ["build_report", "paper_table"]
 
@@ -35,7 +35,13 @@ SCHEMES = ("passive", "hinf", "mu", "pid-hinf", "pid-mu")
 def _ok(rows, road, scheme=None, mass=None):
     out = []
     for r in rows:
-        if r.get("status") != "ok" or r.get("sc_road") != road:
+        if r.get("status") != "ok":
+            continue
+        man = r.get("sc_manoeuvre") or "none"
+        if road in MANOEUVRE_CASES:
+            if man != road:
+                continue
+        elif r.get("sc_road") != road or man != "none":
             continue
         if road == "iso8608" and (r.get("sc_road_class") != "C" or r.get("sc_speed_kmh") != 100):
             continue
@@ -50,7 +56,7 @@ def _ok(rows, road, scheme=None, mass=None):
 def _fmt(v, unit):
     if v is None or (isinstance(v, float) and math.isnan(v)):
         return "not yet"
-    return f"{v:.1f} {unit}" if unit != "kW" else f"{v:.2f} kW"
+    return f"{v:.2f} {unit}" if unit in ("kW", "deg") else f"{v:.1f} {unit}"
 
 
 def paper_table(rows: list[dict]) -> list[dict]:
@@ -287,7 +293,8 @@ def build_report(batch_dir: str | Path, out_dir: str | Path | None = None) -> Pa
               "| case | scheme | M_s | paper | ours | ours − paper | verdict | note |",
               "| --- | --- | --- | --- | --- | --- | --- | --- |"]
         for r in table:
-            d = "" if r["diff"] is None else f"{r['diff']:+.{2 if r['unit'] == 'kW' else 1}f}"
+            digits = 2 if r["unit"] in ("kW", "deg") else 1
+            d = "" if r["diff"] is None else f"{r['diff']:+.{digits}f}"
             md.append(f"| {r['case']} | {r['scheme']} | {r['mass']} | "
                       f"{_fmt(r['paper'], r['unit'])} | {_fmt(r['ours'], r['unit'])} | {d} | "
                       f"{r['verdict']} | {r['note']} |")

@@ -13,12 +13,14 @@ from dataclasses import dataclass
 
 from pals_mj.vehicle.params import PAYLOAD_SWEEP_KG, SPRUNG_MASS_NOMINAL_KG
 
-__all__ = ["PaperNumber", "PAPER_NUMBERS", "QUALITATIVE", "BANDS"]
+__all__ = ["PaperNumber", "PAPER_NUMBERS", "QUALITATIVE", "BANDS", "MANOEUVRE_CASES"]
 
 M_MIN, M_NOM, M_MAX = PAYLOAD_SWEEP_KG[0], SPRUNG_MASS_NOMINAL_KG, PAYLOAD_SWEEP_KG[-1]
 
 #: What we call a reproduction, per unit: |ours - paper| within this band.
-BANDS = {"dB": 3.0, "%": 15.0, "kW": 0.15}
+BANDS = {"dB": 3.0, "%": 15.0, "kW": 0.15, "m/s^2": 1.0, "deg": 0.3}
+#: Manoeuvre groups (Scenario.manoeuvre) a PaperNumber's ``road`` may name.
+MANOEUVRE_CASES = ("steady-cornering", "step-steer", "brake-in-turn")
 
 
 @dataclass(frozen=True)
@@ -29,7 +31,8 @@ class PaperNumber:
     paper: float
     unit: str
     road: str | None = None
-    """'iso8608' (class C, 100 km/h) or 'bump' (0.05 x 2 m, 20 km/h); None: not simulated."""
+    """'iso8608' (class C, 100 km/h), 'bump' (0.05 x 2 m, 20 km/h) or a manoeuvre of
+    :data:`MANOEUVRE_CASES`; None: not simulated."""
     column: str | None = None
     sprung_mass_kg: float | None = None
     missing: str = ""
@@ -49,7 +52,7 @@ def _bump(what, column, scheme, mass_name, m, paper):
 
 
 _NO_POWER = "battery power needs actuator = 'pmsm' in the batch's bump runs"
-_NO_MANOEUVRE = "handling manoeuvres are not in Scenario yet (handling issue)"
+_NO_MANOEUVRE = "the manoeuvre's figure could not be formed from the run"
 
 PAPER_NUMBERS: tuple[PaperNumber, ...] = (
     _psd("hinf", "M_nom", M_NOM, 14.1), _psd("mu", "M_nom", M_NOM, 12.4),
@@ -66,16 +69,21 @@ PAPER_NUMBERS: tuple[PaperNumber, ...] = (
       for s, vals in (("hinf", (0.39, 0.51, 0.30)), ("mu", (0.58, 0.51, 0.59)))
       for (mn, m), v in zip((("M_min", M_MIN), ("M_nom", M_NOM), ("M_max", M_MAX)), vals,
                             strict=True)],
-    PaperNumber("steady-state cornering 100 km/h (ISO 4138): chassis levelled up to a_y",
-                "pid", "M_nom", 4.0, "m/s^2", missing=_NO_MANOEUVRE),
-    *[PaperNumber("step steer to a_y = 8 m/s^2 (ISO 7401): roll reduction", s, "M_nom", v, "%",
-                  missing=_NO_MANOEUVRE)
+    PaperNumber("steady-state cornering 100 km/h (ISO 4138): chassis levelled up to a_y "
+                "(ours: a_y at the first rocker-torque saturation)", "pid", "M_nom", 4.0,
+                "m/s^2", "steady-cornering", "hd_first_saturation_lateral_acc_mps2", M_NOM,
+                missing=_NO_MANOEUVRE),
+    *[PaperNumber("step steer to a_y = 8 m/s^2 (ISO 7401): roll reduction (ours: peak |roll| "
+                  "after the step)", s, "M_nom", v, "%", "step-steer",
+                  "hd_roll_peak_rad_impr_pct", M_NOM, missing=_NO_MANOEUVRE)
       for s, v in (("pid", 42.0), ("pid-hinf", 40.0), ("pid-mu", 41.9))],
     *[PaperNumber("step steer to a_y = 8 m/s^2 (ISO 7401): peak battery power", s, "M_nom", v,
-                  "kW", missing=_NO_MANOEUVRE)
+                  "kW", "step-steer", "battery_power_max_W", M_NOM, missing=_NO_POWER,
+                  scale=1e-3)
       for s, v in (("pid", 2.5), ("pid-hinf", 1.5), ("pid-mu", 2.0))],
-    PaperNumber("brake in a turn (ISO 7975): mean pitch, passive -1.5 deg ->", "pid schemes",
-                "M_nom", -0.4, "deg", missing=_NO_MANOEUVRE),
+    PaperNumber("brake in a turn (ISO 7975): mean pitch (passive -1.5 deg in the paper)",
+                "pid", "M_nom", -0.4, "deg", "brake-in-turn", "hd_mean_pitch_rad", M_NOM,
+                missing=_NO_MANOEUVRE, scale=180.0 / 3.141592653589793),
 )
 
 #: The paper's qualitative claims (BRIEF.md, last row of the result table).
