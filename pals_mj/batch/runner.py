@@ -142,6 +142,9 @@ def run_batch(spec: BatchSpec, batch_dir: str | Path, executor: Executor, *,
             res.skipped.append(rid)
         else:
             todo.append((rid, run))
+    # Longest runs first, so that no long run is left alone at the end (the table keeps the
+    # spec's order).
+    todo.sort(key=lambda item: -item[1].scenario.duration_s)
     prog = progress or Progress(len(todo))
     t0 = time.perf_counter()
     futures = {executor.submit(execute_run, task_for(run, rid, out, code, mat=mat,

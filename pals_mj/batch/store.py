@@ -63,7 +63,7 @@ def save_mat(signals: dict, path: str | Path, extra: dict | None = None) -> None
 
     data = {k: np.asarray(v) for k, v in signals.items()}
     data.update(extra or {})
-    savemat(str(path), data, do_compression=True, oned_as="column")
+    savemat(str(path), data, do_compression=True, oned_as="column", long_field_names=True)
 
 
 def _json_default(o):
@@ -136,6 +136,8 @@ def write_table(batch_dir: str | Path, rows: list[dict], *, parquet: bool = True
             written.append(out / "table.parquet")
     mat = {}
     for c, vals in columns.items():
+        if len(c) > 63:  # MATLAB's limit on a struct field name
+            continue
         if all(isinstance(v, (int, float)) or v is None for v in vals):
             mat[c] = np.array([np.nan if v is None else float(v) for v in vals])
         else:

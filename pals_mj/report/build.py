@@ -69,6 +69,8 @@ def paper_table(rows: list[dict]) -> list[dict]:
             if hit:
                 ours = hit[0].get(pn.column)
                 ours = ours * pn.scale if isinstance(ours, float) else None
+                if ours is not None and pn.absolute:
+                    ours = abs(ours)
                 note = pn.missing if ours is None else ""
             else:
                 note = "not in this batch"

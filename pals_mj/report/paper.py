@@ -39,6 +39,8 @@ class PaperNumber:
     """Why ours is not there yet."""
     scale: float = 1.0
     """Table column times this = the number in ``unit`` (W -> kW: 1e-3)."""
+    absolute: bool = False
+    """Compare magnitudes (the paper's sign convention differs from ours)."""
 
 
 def _psd(scheme, mass_name, m, paper):
@@ -73,17 +75,18 @@ PAPER_NUMBERS: tuple[PaperNumber, ...] = (
                 "(ours: a_y at the first rocker-torque saturation)", "pid", "M_nom", 4.0,
                 "m/s^2", "steady-cornering", "hd_first_saturation_lateral_acc_mps2", M_NOM,
                 missing=_NO_MANOEUVRE),
-    *[PaperNumber("step steer to a_y = 8 m/s^2 (ISO 7401): roll reduction (ours: peak |roll| "
-                  "after the step)", s, "M_nom", v, "%", "step-steer",
-                  "hd_roll_peak_rad_impr_pct", M_NOM, missing=_NO_MANOEUVRE)
+    *[PaperNumber("step steer to a_y = 8 m/s^2 (ISO 7401): roll reduction (ours: steady roll, "
+                  "the mean of the last 2 s)", s, "M_nom", v, "%", "step-steer",
+                  "hd_roll_steady_rad_impr_pct", M_NOM, missing=_NO_MANOEUVRE)
       for s, v in (("pid", 42.0), ("pid-hinf", 40.0), ("pid-mu", 41.9))],
     *[PaperNumber("step steer to a_y = 8 m/s^2 (ISO 7401): peak battery power", s, "M_nom", v,
                   "kW", "step-steer", "battery_power_max_W", M_NOM, missing=_NO_POWER,
                   scale=1e-3)
       for s, v in (("pid", 2.5), ("pid-hinf", 1.5), ("pid-mu", 2.0))],
-    PaperNumber("brake in a turn (ISO 7975): mean pitch (passive -1.5 deg in the paper)",
-                "pid", "M_nom", -0.4, "deg", "brake-in-turn", "hd_mean_pitch_rad", M_NOM,
-                missing=_NO_MANOEUVRE, scale=180.0 / 3.141592653589793),
+    PaperNumber("brake in a turn (ISO 7975): magnitude of the mean pitch (paper: passive "
+                "-1.5 deg -> -0.4 deg; our pitch is positive nose down)", "pid", "M_nom", 0.4,
+                "deg", "brake-in-turn", "hd_mean_pitch_rad", M_NOM, missing=_NO_MANOEUVRE,
+                scale=180.0 / 3.141592653589793, absolute=True),
 )
 
 #: The paper's qualitative claims (BRIEF.md, last row of the result table).
