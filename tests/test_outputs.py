@@ -88,7 +88,10 @@ def _start(tmp_path, out, duration):
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     return subprocess.Popen(
         [*PALS, "run", "--road", "iso8608", "--duration", str(duration), "--out", str(out)],
-        stderr=subprocess.PIPE, stdout=subprocess.DEVNULL, text=True, env=env, cwd=tmp_path)
+        stderr=subprocess.PIPE, stdout=subprocess.DEVNULL, text=True, env=env, cwd=tmp_path,
+        # a shell without job control starts background jobs with SIGINT ignored, and
+        # Python keeps an ignored SIGINT: give the child the default, as a terminal would
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
 
 
 def _wait_for(proc, text, timeout=120.0):
