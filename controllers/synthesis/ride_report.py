@@ -132,10 +132,9 @@ def road_velocity_psd(road: RoadSpec) -> float:
     From ``G_d(n) = G_d(n0)(n/n0)^-2`` (the exponent 2 of ISO 8608 makes the
     velocity white): ``(2π f)² G_d(f/V) / V``.
     """
-    from pals_mj.roads.iso8608 import N0_CYCLES_PER_M, iso8608_gd_n0
+    from pals_mj.controllers.synthesis.ride import road_velocity_psd as track_velocity_psd
 
-    v = road.speed_m_s
-    return (2.0 * math.pi * N0_CYCLES_PER_M) ** 2 * iso8608_gd_n0(road.road_class) * v
+    return track_velocity_psd(road.road_class, road.speed_m_s)
 
 
 def actuator_bandwidth_hz(vp: object | None = None) -> float:
