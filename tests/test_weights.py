@@ -14,6 +14,7 @@ from pals_mj.controllers.runtime.lti import LTIController
 from pals_mj.controllers.synthesis.hinf import hinf_synthesis
 from pals_mj.controllers.synthesis.plant import generalized_plant, measurement_names
 from pals_mj.controllers.synthesis.weights import (
+    DEFAULT_GAMMA_SEARCH,
     DEFAULT_SEARCH_POINT,
     Weights,
     WeightsError,
@@ -39,7 +40,8 @@ def test_paper_set_is_the_dataclass_default_and_gives_the_recorded_gamma():
 def test_default_set_is_the_search_choice_normalized():
     d = weight_set("default")
     raw = search_family(**DEFAULT_SEARCH_POINT)
-    assert d.cmv.gain == pytest.approx(raw.cmv.gain / 12.8)
+    assert d.cmv.gain == pytest.approx(raw.cmv.gain / DEFAULT_GAMMA_SEARCH)
+    assert d.td_axle_scale == raw.td_axle_scale
     assert d.measurements == "no_dl_s" and d.actuator_lag
     assert measurement_names(d.measurements) == (
         "e_F_FL", "e_F_FR", "e_F_RL", "e_F_RR", "y_zdd_s", "y_thdd", "y_phdd")
@@ -80,6 +82,8 @@ def test_json_and_toml_files_round_trip_and_take_a_base(tmp_path):
         ({"measurements": "all"}, "measurements"),
         ({"frobnicate": 1}, "frobnicate"),
         ({"delta_scale": [1.0, 0.0, 1.0]}, r"delta_scale\[1\]"),
+        ({"td_axle_scale": [1.0, -1.0]}, r"td_axle_scale\[1\]"),
+        ({"td_axle_scale": [1.0]}, "td_axle_scale"),
     ],
 )
 def test_validation_names_the_field(tmp_path, doc, match):
@@ -87,6 +91,20 @@ def test_validation_names_the_field(tmp_path, doc, match):
     p.write_text(json.dumps(doc))
     with pytest.raises(WeightsError, match=match):
         load_weights(p)
+
+
+def test_td_axle_scale_multiplies_the_front_tire_costs_only():
+    lep = linear_equivalent()
+    w1 = weight_set("paper")
+    w2 = w1.replace(td_axle_scale=(2.0, 1.0))
+    (p1, _), (p2, _) = generalized_plant(lep, weights=w1), generalized_plant(lep, weights=w2)
+    om = np.array([0.3, 6.0, 70.0])  # rad/s
+    for c in ("FL", "FR", "RL", "RR"):
+        out = p1.output_labels.index(f"z_td_{c}")
+        g1 = np.array([np.asarray(p1(1j * w))[out] for w in om])
+        g2 = np.array([np.asarray(p2(1j * w))[out] for w in om])
+        np.testing.assert_allclose(g2, (2.0 if c.startswith("F") else 1.0) * g1, rtol=1e-9,
+                                   atol=1e-12)
 
 
 def test_actuator_lag_bandwidth_comes_from_the_parameter_set():

@@ -52,17 +52,23 @@ from pals_mj.controllers.synthesis.weights import DEFAULT_SEARCH_POINT, Weights,
 from pals_mj.vehicle.linear_equivalent import linear_equivalent
 
 OUT = Path(__file__).resolve().parents[1] / "docs" / "bench_weights.md"
-GRID = {"c_cmv": (30.0, 40.0, 60.0), "c_td": (1000.0, 2000.0, 4000.0), "c_hop": (1.0, 1.5, 2.0)}
+GRID = {
+    "c_cmv": (40.0, 45.0, 50.0, 55.0, 60.0),
+    "c_td": (1000.0,),
+    "c_hop": (1.3, 1.5, 2.0),
+    "c_tdf": (1.0, 1.15),
+    "hp_cm_hz": (1.2, 2.0),
+}
 CHOSEN = DEFAULT_SEARCH_POINT
 """What this script chose (weights.py's ``default`` is it, normalized)."""
-TORQUE_MAX_NM = 110.0
-DLT_MAX = 1.12
+TORQUE_MAX_NM = 115.0
+DLT_MAX = 1.15
 F_EVAL = np.linspace(0.3, 78.0, 3000)  # the class C road band at 100 km/h (0.011-2.83 cycles/m)
 
 
-def candidate(c_cmv: float, c_td: float, c_hop: float, scale: float = 1.0) -> Weights:
+def candidate(**point: float) -> Weights:
     """The weight set of one design point (``weights.search_family``)."""
-    return search_family(c_cmv, c_td, c_hop, scale)
+    return search_family(**point)
 
 
 def linear_ride(lep, mk, passive) -> dict[str, list[float]]:
@@ -119,6 +125,7 @@ def main() -> int:
     if args.quick:
         points = points[:: max(1, len(points) // 3)][:3]
     rows = []
+    head = " | ".join(keys)
     lines = [
         "# Weight search (tools/weight_search.py)",
         "",
@@ -127,19 +134,19 @@ def main() -> int:
         "RMS over the road band 0.3-78 Hz; Delta l_t: worst corner RMS / passive; "
         "torque: worst corner RMS (N m); K: largest real part of the controller's poles (rad/s).",
         "",
-        "| c_cmv | c_td | c_hop | gamma | 4 Hz dB | RMS z_s'' | RMS Delta l_t | RMS torque "
-        "| K max Re | s |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        f"| {head} | gamma | 4 Hz dB | RMS z_s'' | RMS Delta l_t | RMS torque | K max Re | s |",
+        "| " + " | ".join(["---"] * (len(keys) + 7)) + " |",
     ]
     for pt in points:
         kw = dict(zip(keys, pt, strict=True))
         r = {**kw, **evaluate(lep, candidate(**kw), passive)}
         rows.append(r)
+        pts = " | ".join(f"{v:g}" for v in pt)
         if "error" in r:
-            line = f"| {pt[0]:g} | {pt[1]:g} | {pt[2]:g} | failed: {r['error'][:60]} |"
+            line = f"| {pts} | failed: {r['error'][:60]} |"
         else:
             line = (
-                f"| {pt[0]:g} | {pt[1]:g} | {pt[2]:g} | {r['gamma']:.3g} | "
+                f"| {pts} | {r['gamma']:.3g} | "
                 + " / ".join(f"{v:.1f}" for v in r["db4"]) + " | "
                 + " / ".join(f"{100 * v:.0f} %" for v in r["rms_zdd"]) + " | "
                 + " / ".join(f"{v:.3f}" for v in r["dlt"]) + " | "
@@ -155,8 +162,9 @@ def main() -> int:
     else:
         lines.append(
             f"Chosen (rule: stable K, RMS torque <= {TORQUE_MAX_NM:g} N m, RMS Delta l_t <= "
-            f"{DLT_MAX:g} x passive, max worst-payload 4 Hz dB): c_cmv = {best['c_cmv']:g}, "
-            f"c_td = {best['c_td']:g}, c_hop = {best['c_hop']:g}, gamma = {best['gamma']:.4g}; "
+            f"{DLT_MAX:g} x passive, max worst-payload 4 Hz dB): "
+            + ", ".join(f"{k} = {best[k]:g}" for k in keys)
+            + f", gamma = {best['gamma']:.4g}; "
             f"the `default` set is it with every cost weight divided by gamma."
         )
     print(lines[-1])

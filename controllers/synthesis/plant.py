@@ -179,6 +179,15 @@ def _siso_diag(sys: ct.StateSpace, n: int, inputs: list[str], outputs: list[str]
     return ct.ss(ct.append(*([sys] * n)), inputs=inputs, outputs=outputs, name=name)
 
 
+def _scaled_outputs(sys: ct.StateSpace, scale: list[float]) -> ct.StateSpace:
+    """``diag(scale) sys``, names kept (per-axle weights)."""
+    if all(x == 1.0 for x in scale):
+        return sys
+    s = np.diag(scale)
+    return ct.ss(sys.A, sys.B, s @ np.asarray(sys.C), s @ np.asarray(sys.D),
+                 inputs=sys.input_labels, outputs=sys.output_labels, name=sys.name)
+
+
 def generalized_plant(
     lep: LinearEquivalentParams,
     uncertain: bool = False,
@@ -232,7 +241,11 @@ def generalized_plant(
         _siso_diag(m_block(wts.m_eps), 4, [f"u_{c}" for c in cn], f_m, "M"),
         _siso_diag(wts.act.ss(), 4, [f"u_{c}" for c in cn], [f"z_act_{c}" for c in cn], "W_act"),
         _siso_diag(wts.trk.ss(), 4, [f"e_{c}" for c in cn], [f"z_trk_{c}" for c in cn], "W_trk"),
-        _siso_diag(wts.td.ss(), 4, [f"dl_t_{c}" for c in cn], [f"z_td_{c}" for c in cn], "W_td"),
+        _scaled_outputs(
+            _siso_diag(wts.td.ss(), 4, [f"dl_t_{c}" for c in cn], [f"z_td_{c}" for c in cn],
+                       "W_td"),
+            [wts.td_axle_scale[0 if c.startswith("F") else 1] for c in cn],
+        ),
         ct.ss(wts.cmv.ss(), inputs=["zdd_s"], outputs=["z_cmv"], name="W_cmv"),
         ct.ss(wts.cmp.ss(), inputs=["thdd"], outputs=["z_cmp"], name="W_cmp"),
         ct.ss(wts.cmr.ss(), inputs=["phdd"], outputs=["z_cmr"], name="W_cmr"),

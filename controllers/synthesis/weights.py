@@ -315,6 +315,10 @@ class Weights:
     unscaled D-K step and leaves the D fits a smaller range (the optimal D
     scales of the default set's loops are ~1e-3 across 0.1-100 Hz: the Delta
     channels are in N and N m)."""
+    td_axle_scale: tuple[float, float] = (1.0, 1.0)
+    """Multipliers of W_td on the front and rear tires (the paper: one weight for all
+    four). The front tires' deflection rises more under body isolation (the front
+    carries more unsprung load per wheel rate); a heavier front weight evens them."""
     measurements: str = "paper"
     """Measurement set, a key of :data:`MEASUREMENT_SETS`."""
     blend: str = "tracked"
@@ -354,6 +358,14 @@ class Weights:
             raise WeightsError(f"delta_scale = {ds!r} must be 3 positive numbers (dM, dcf, dcr)")
         for i, v in enumerate(ds):
             _num(v, f"delta_scale[{i}]")
+        ta = self.td_axle_scale
+        if isinstance(ta, list):
+            object.__setattr__(self, "td_axle_scale", tuple(ta))
+            ta = self.td_axle_scale
+        if not isinstance(ta, tuple) or len(ta) != 2:
+            raise WeightsError(f"td_axle_scale = {ta!r} must be 2 positive numbers (front, rear)")
+        for i, v in enumerate(ta):
+            _num(v, f"td_axle_scale[{i}]")
         if self.measurements not in MEASUREMENT_SETS:
             raise WeightsError(
                 f"measurements = {self.measurements!r} must be one of {sorted(MEASUREMENT_SETS)}"
@@ -402,28 +414,37 @@ class Weights:
 
 
 def search_family(
-    c_cmv: float, c_td: float, c_hop: float, scale: float = 1.0, name: str = "candidate"
+    c_cmv: float,
+    c_td: float,
+    c_hop: float,
+    c_tdf: float = 1.0,
+    hp_cm_hz: float = 2.0,
+    scale: float = 1.0,
+    name: str = "candidate",
 ) -> Weights:
     """The weight family of the search (``tools/weight_search.py``, docs/weights.md).
 
     Parameters
     ----------
     c_cmv : float
-        Comfort gain (s^2/m; pitch the same, roll 0.45 x, by the passive car's
+        Comfort gain on z_s'' (s^2/m); pitch 0.5 x, roll 0.45 x (the passive car's
         ratio of roll to heave acceleration at 4 Hz).
     c_td : float
         Tire-deflection gain (1/m).
     c_hop : float
         Peak factor of the wheel-hop term at 10.5 Hz (1 = none).
+    c_tdf : float
+        Front/rear ratio of the tire-deflection weight (``td_axle_scale = (c_tdf, 1)``).
+    hp_cm_hz : float
+        Corner (Hz) of the comfort weights' double high-pass.
     scale : float
         Multiplies every cost weight (the normalization to gamma = 1).
     """
-    _num(c_cmv, "c_cmv")
-    _num(c_td, "c_td")
-    _num(c_hop, "c_hop")
-    _num(scale, "scale")
+    for k, v in (("c_cmv", c_cmv), ("c_td", c_td), ("c_hop", c_hop), ("c_tdf", c_tdf),
+                 ("hp_cm_hz", hp_cm_hz), ("scale", scale)):
+        _num(v, k)
     lp5 = ((5.0, 0.3), (5.0, 0.3))
-    hp_c = (1.2, 1.2)
+    hp_c = (hp_cm_hz, hp_cm_hz)
     hop_z = ((10.5, 0.3 * c_hop),) if c_hop != 1.0 else ()
     hop_p = ((10.5, 0.3),) if c_hop != 1.0 else ()
     s = scale
@@ -434,8 +455,9 @@ def search_family(
         act=WeightTF(1e-4 * s, zeros=((10.0, 1.0),), poles=((100.0, 1.0),)),
         trk=WeightTF(0.01 * s, poles=((0.3,),)),
         td=WeightTF(c_td * s, zeros=hop_z, poles=((20.0,),) + hop_p, highpass_hz=(0.5, 0.5)),
+        td_axle_scale=(c_tdf, 1.0),
         cmv=WeightTF(c_cmv * s, highpass_hz=hp_c, poles=lp5),
-        cmp=WeightTF(c_cmv * s, highpass_hz=hp_c, poles=lp5),
+        cmp=WeightTF(0.5 * c_cmv * s, highpass_hz=hp_c, poles=lp5),
         cmr=WeightTF(0.45 * c_cmv * s, highpass_hz=hp_c, poles=lp5),
         noise_force_N=0.1,
         delta_scale=(1e-3, 2e-3, 2e-3),
@@ -445,9 +467,11 @@ def search_family(
     )
 
 
-DEFAULT_SEARCH_POINT: dict[str, float] = {"c_cmv": 30.0, "c_td": 1000.0, "c_hop": 2.0}
+DEFAULT_SEARCH_POINT: dict[str, float] = {
+    "c_cmv": 50.0, "c_td": 1000.0, "c_hop": 1.5, "c_tdf": 1.0, "hp_cm_hz": 2.0,
+}
 """The search's choice (tools/weight_search.py, docs/bench_weights.md)."""
-DEFAULT_GAMMA_SEARCH = 12.8
+DEFAULT_GAMMA_SEARCH = 13.0
 """gamma of that point before normalization (rounded); the default set divides every
 cost weight by it, so its gamma is ~1."""
 
