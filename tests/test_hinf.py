@@ -97,3 +97,22 @@ def test_errors_name_the_argument():
     bad = ct.ss(p.A, p.B, p.C, np.zeros_like(np.asarray(p.D)))
     with pytest.raises(ValueError, match="D12|D21"):
         hinf_synthesis(bad, 1, 1)
+
+
+def test_sweep_and_peak_refinement_against_analytic_resonance():
+    """sigma_max on a grid (Schur-form solves) equals control's response; the refined
+    peak of a lightly damped second-order system equals 1 / (2 zeta sqrt(1 - zeta^2))
+    even when the grid misses it, and a peak at the grid's low end is taken at DC."""
+    from pals_mj.controllers.synthesis.hinf import _refine_peak, sigma_max_sweep
+
+    wn, zeta = 7.0, 0.05
+    g = ct.ss(ct.tf([wn**2], [1.0, 2 * zeta * wn, wn**2]))
+    grid = np.logspace(-2, 3, 60)  # coarse: misses the peak
+    sv = sigma_max_sweep(g, grid)
+    ref = np.abs(np.asarray(g(1j * grid)).ravel())
+    np.testing.assert_allclose(sv, ref, rtol=1e-10)
+    exact = 1.0 / (2 * zeta * np.sqrt(1 - zeta**2))
+    assert sv.max() < exact * 0.9
+    assert _refine_peak(g, grid, int(np.argmax(sv))) == pytest.approx(exact, rel=1e-8)
+    lp = ct.ss(ct.tf([3.0], [1.0, 1.0]))  # |G| decreasing: supremum 3 at DC
+    assert _refine_peak(lp, np.logspace(-1, 2, 30), 0) == pytest.approx(3.0, rel=1e-12)

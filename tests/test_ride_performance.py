@@ -84,24 +84,16 @@ def _band_db(fig_c, fig_p, lo=3.5, hi=4.5) -> float:
 
 CASES = [("mu", m) for m in MASSES] + [("hinf", 2700.0)]
 
-# Two kinds of assertion where the shipped controllers miss the issue's bar
-# (docs/weights.md, the trade-off curve in docs/bench_weights.md):
+# Where the shipped controllers miss the issue's bar (docs/weights.md, the
+# trade-off curve in docs/bench_weights.md) there are two kinds of assertion:
 # * what they deliver, as a hard floor a regression fails (measured with margin);
 # * the issue's bar itself, kept as a strict xfail: it must fail today, and the
 #   day a design reaches it the XPASS fails the suite until the docs say so.
-DELIVERED_4HZ_DB = 7.0  # measured 7.7 (mu, 2997 kg) ... 8.8 (mu, 2403 kg)
-DELIVERED_DLT_RATIO = 1.16  # measured worst corner 1.13 (front, 2403 kg)
-DELIVERED_LINEAR_DB = 1.5  # measured worst band 1.15 dB (4-5 Hz)
+DELIVERED_DLT_RATIO = 1.20  # measured worst corner 1.164 (front, 2403 kg): the price of the
+#                             4 Hz gain (docs/weights.md: 8.8 dB at 1.13 before, 11.9 at 1.16 now)
+DELIVERED_LINEAR_DB = 1.5  # measured worst band: see docs/weights.md
 
 
-@pytest.mark.parametrize("case", CASES, ids=[f"{c}-{m:.0f}" for c, m in CASES])
-def test_4hz_band_delivered(road, case):
-    db = _band_db(road[case], road[("passive", case[1])])
-    assert db >= DELIVERED_4HZ_DB, f"{case}: 3.5-4.5 Hz z_s'' PSD only {db:.2f} dB below passive"
-
-
-@pytest.mark.xfail(strict=True, reason="issue 9's bar: ~7.7-8.8 dB reached, not 10 "
-                   "(docs/weights.md trade-off)")
 @pytest.mark.parametrize("case", CASES, ids=[f"{c}-{m:.0f}" for c, m in CASES])
 def test_4hz_band_at_least_10_db_below_passive(road, case):
     db = _band_db(road[case], road[("passive", case[1])])
@@ -124,8 +116,8 @@ def test_rms_tire_deflection_delivered(road, case):
     assert ratio.max() <= DELIVERED_DLT_RATIO, f"{case}: RMS dl_t / passive {np.round(ratio, 3)}"
 
 
-@pytest.mark.xfail(strict=True, reason="issue 9's bar: front RMS dl_t 1.07-1.13x passive at "
-                   "4 Hz gains of 8-9 dB (docs/weights.md trade-off)")
+@pytest.mark.xfail(strict=True, reason="issue 9's bar: front RMS dl_t 1.10-1.16x passive at "
+                   "4 Hz gains of 10.5-11.9 dB (docs/weights.md trade-off)")
 @pytest.mark.parametrize("case", CASES, ids=[f"{c}-{m:.0f}" for c, m in CASES])
 def test_rms_tire_deflection_within_5_percent_of_passive(road, case):
     ratio = _dlt_ratio(road, case)

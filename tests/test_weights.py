@@ -84,6 +84,7 @@ def test_json_and_toml_files_round_trip_and_take_a_base(tmp_path):
         ({"delta_scale": [1.0, 0.0, 1.0]}, r"delta_scale\[1\]"),
         ({"td_axle_scale": [1.0, -1.0]}, r"td_axle_scale\[1\]"),
         ({"td_axle_scale": [1.0]}, "td_axle_scale"),
+        ({"ls": {"gain": 1.0, "zeros": [[1.0]]}}, "ls: 1 zeros > 0 poles"),
     ],
 )
 def test_validation_names_the_field(tmp_path, doc, match):
@@ -105,6 +106,26 @@ def test_td_axle_scale_multiplies_the_front_tire_costs_only():
         g2 = np.array([np.asarray(p2(1j * w))[out] for w in om])
         np.testing.assert_allclose(g2, (2.0 if c.startswith("F") else 1.0) * g1, rtol=1e-9,
                                    atol=1e-12)
+
+
+def test_stroke_weight_is_w_ls_times_the_suspension_deflection():
+    lep = linear_equivalent()
+    w_ls = WeightTF(80.0, poles=((2.0,),), highpass_hz=(0.3, 0.3))
+    w = weight_set("paper").replace(ls=w_ls)
+    p, st = generalized_plant(lep, weights=w)
+    assert st.nz == 19 and st.cost_names[-4:] == ("z_ls_FL", "z_ls_FR", "z_ls_RL", "z_ls_RR")
+    assert generalized_plant(lep, weights=weight_set("paper"))[1].nz == 15
+    om = np.array([0.5, 6.0, 40.0])  # rad/s
+    i_in = p.input_labels.index("w_rd_RL")
+    for c in ("FL", "RL"):
+        z = p.output_labels.index(f"z_ls_{c}")
+        y = p.output_labels.index(f"y_dl_s_{c}")  # the paper set measures dl_s (noise: n_ls only)
+        for wk, wl in zip(om, w_ls.response(om), strict=True):
+            g = np.asarray(p(1j * wk))
+            assert g[z, i_in] == pytest.approx(wl * g[y, i_in], rel=1e-8, abs=1e-14)
+    # written into and read back from a file's report
+    assert Weights.from_dict(w.as_dict()) == w
+    assert weight_set("paper").as_dict()["ls"] is None
 
 
 def test_actuator_lag_bandwidth_comes_from_the_parameter_set():

@@ -10,20 +10,27 @@ Procedure (repeatable; this script is it):
    PALS-H-inf/mu -- below 0.3 Hz (no static force, no sag), W_td with a
    double high-pass at 0.5 Hz (slow road warp is no road-holding objective),
    flat to 20 Hz, with a wheel-hop peak at 10.5 Hz; comfort weights shaped
-   as a double high-pass at 1.2 Hz and two lightly damped second-order
-   low-passes at 5 Hz (binding 1-8 Hz, not at the 11.4 Hz invariant point);
-   the 25 Hz torque lag inside the plant; Delta l_s not measured.
-2. **Search** over three named scalars -- ``c_cmv`` (comfort gain),
-   ``c_td`` (tire-deflection gain), ``c_hop`` (wheel-hop peak) -- on a grid.
-   Each design: H-inf synthesis on the nominal plant, then the linear closed
-   loop on class C at 100 km/h (``controllers.synthesis.ride``; tracks
-   exponentially coherent, as the Scenario's road) at M_s = 2403, 2700,
-   2997 kg: 4 Hz band (3.5-4.5 Hz) z_s'' reduction vs passive, RMS z_s'',
-   RMS Delta l_t / passive (worst corner), RMS rocker torque.
-3. **Choice rule**: among designs with a stable controller and RMS torque
-   <= 110 N m (2.5 sigma below the 273 N m peak), maximize the worst-payload
-   4 Hz reduction subject to RMS Delta l_t <= 1.12 x passive; ties by lower
-   Delta l_t.
+   as a double high-pass and two lightly damped second-order low-passes at
+   5 Hz (binding 1-8 Hz, not at the 11.4 Hz invariant point), pitch at 0.5x
+   and roll at 0.45x the heave weight; optionally a stroke weight W_ls on
+   Delta l_s (low-pass 2 Hz, double high-pass 0.3 Hz); the 25 Hz torque lag
+   inside the plant; Delta l_s not measured.
+2. **Search** over named scalars (``GRID``) -- ``c_cmv`` (comfort gain),
+   ``c_hop`` (wheel-hop peak), ``c_tdf`` (front/rear tire weight),
+   ``hp_cm_hz`` (comfort high-pass corner), ``c_ls`` (stroke gain; ``c_td``
+   fixed) -- on a grid. Each design: H-inf synthesis on the nominal plant,
+   then the linear closed loop on class C at 100 km/h
+   (``controllers.synthesis.ride``; tracks exponentially coherent, as the
+   Scenario's road) at M_s = 2403, 2700, 2997 kg: 4 Hz band (3.5-4.5 Hz)
+   z_s'' reduction vs passive, RMS z_s'', worst-corner RMS Delta l_t and
+   Delta l_s / passive, RMS rocker torque.
+3. **Choice rule**: among designs with a stable controller, RMS torque
+   <= 115 N m, RMS Delta l_t <= 1.15 x passive and RMS Delta l_s <= 1.15 x
+   passive, maximize the worst-payload 4 Hz reduction; ties by lower
+   Delta l_t. The torque and stroke limits are calibrated on MuJoCo runs
+   (docs/weights.md): linear 110-115 N m gave 0.3-0.6 % saturation, 122 N m
+   1.1 %; a linear stroke ratio of 1.19 touched a bump stop at 2403 kg,
+   1.135 did not.
 4. **Normalization**: every cost weight divided by the chosen design's gamma,
    so the default set has gamma = 1 (the controller is unchanged: gamma is
    homogeneous in the cost scaling).
@@ -58,11 +65,13 @@ GRID = {
     "c_hop": (1.3, 1.5, 2.0),
     "c_tdf": (1.0, 1.15),
     "hp_cm_hz": (1.2, 2.0),
+    "c_ls": (0.0, 100.0, 150.0),
 }
 CHOSEN = DEFAULT_SEARCH_POINT
 """What this script chose (weights.py's ``default`` is it, normalized)."""
 TORQUE_MAX_NM = 115.0
 DLT_MAX = 1.15
+DLS_MAX = 1.15
 F_EVAL = np.linspace(0.3, 78.0, 3000)  # the class C road band at 100 km/h (0.011-2.83 cycles/m)
 
 
@@ -73,7 +82,7 @@ def candidate(**point: float) -> Weights:
 
 def linear_ride(lep, mk, passive) -> dict[str, list[float]]:
     """Linear class C, 100 km/h figures at dM = -1, 0, +1."""
-    out: dict[str, list[float]] = {"db4": [], "rms_zdd": [], "dlt": [], "torque": []}
+    out: dict[str, list[float]] = {"db4": [], "rms_zdd": [], "dlt": [], "dls": [], "torque": []}
     f = F_EVAL
     lo, hi = f[0], f[-1]
     for d in (-1, 0, 1):
@@ -85,6 +94,10 @@ def linear_ride(lep, mk, passive) -> dict[str, list[float]]:
         )
         out["dlt"].append(max(
             rms_in_band(f, r.psd(f"dl_t_{c}"), lo, hi) / rms_in_band(f, p.psd(f"dl_t_{c}"), lo, hi)
+            for c in ("FL", "FR", "RL", "RR")
+        ))
+        out["dls"].append(max(
+            rms_in_band(f, r.psd(f"dl_s_{c}"), lo, hi) / rms_in_band(f, p.psd(f"dl_s_{c}"), lo, hi)
             for c in ("FL", "FR", "RL", "RR")
         ))
         out["torque"].append(max(rms_in_band(f, r.psd(f"T_{c}"), lo, hi)
@@ -107,7 +120,8 @@ def evaluate(lep, w: Weights, passive) -> dict:
 
 def choose(rows: list[dict]) -> dict | None:
     ok = [r for r in rows if "error" not in r and r["k_max_re"] < 0
-          and max(r["torque"]) <= TORQUE_MAX_NM and max(r["dlt"]) <= DLT_MAX]
+          and max(r["torque"]) <= TORQUE_MAX_NM and max(r["dlt"]) <= DLT_MAX
+          and max(r["dls"]) <= DLS_MAX]
     if not ok:
         return None
     return max(ok, key=lambda r: (round(min(r["db4"]), 2), -max(r["dlt"])))
@@ -132,10 +146,12 @@ def main() -> int:
         "Linear closed loop, class C, 100 km/h, M_s = 2403 / 2700 / 2997 kg. "
         "4 Hz: band-mean PSD of z_s'' over 3.5-4.5 Hz, dB below passive (positive = better); "
         "RMS over the road band 0.3-78 Hz; Delta l_t: worst corner RMS / passive; "
+        "Delta l_s (suspension travel): worst corner RMS / passive; "
         "torque: worst corner RMS (N m); K: largest real part of the controller's poles (rad/s).",
         "",
-        f"| {head} | gamma | 4 Hz dB | RMS z_s'' | RMS Delta l_t | RMS torque | K max Re | s |",
-        "| " + " | ".join(["---"] * (len(keys) + 7)) + " |",
+        f"| {head} | gamma | 4 Hz dB | RMS z_s'' | RMS Delta l_t | RMS Delta l_s | RMS torque "
+        "| K max Re | s |",
+        "| " + " | ".join(["---"] * (len(keys) + 8)) + " |",
     ]
     for pt in points:
         kw = dict(zip(keys, pt, strict=True))
@@ -150,6 +166,7 @@ def main() -> int:
                 + " / ".join(f"{v:.1f}" for v in r["db4"]) + " | "
                 + " / ".join(f"{100 * v:.0f} %" for v in r["rms_zdd"]) + " | "
                 + " / ".join(f"{v:.3f}" for v in r["dlt"]) + " | "
+                + " / ".join(f"{v:.3f}" for v in r["dls"]) + " | "
                 + " / ".join(f"{v:.0f}" for v in r["torque"]) + " | "
                 + f"{r['k_max_re']:.2g} | {r['seconds']:.2f} |"
             )
@@ -162,7 +179,8 @@ def main() -> int:
     else:
         lines.append(
             f"Chosen (rule: stable K, RMS torque <= {TORQUE_MAX_NM:g} N m, RMS Delta l_t <= "
-            f"{DLT_MAX:g} x passive, max worst-payload 4 Hz dB): "
+            f"{DLT_MAX:g} x passive, RMS Delta l_s <= {DLS_MAX:g} x passive, max worst-payload "
+            f"4 Hz dB): "
             + ", ".join(f"{k} = {best[k]:g}" for k in keys)
             + f", gamma = {best['gamma']:.4g}; "
             f"the `default` set is it with every cost weight divided by gamma."

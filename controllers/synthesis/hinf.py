@@ -199,6 +199,10 @@ def _refine_peak(sys: ct.StateSpace, omega: np.ndarray, i: int) -> float:
     return peak
 
 
+_AB13DD_SLACK = 1.0 + 2e-6
+"""An AB13DD norm (rtol 1e-6) times this is an upper bound on the norm."""
+
+
 def hinf_norm(sys: ct.StateSpace) -> float:
     """H-infinity norm of a stable system by SLICOT AB13DD (``control.linfnorm``, rtol 1e-6)."""
     gpeak, _fpeak = ct.linfnorm(sys, 1e-6)
@@ -343,7 +347,7 @@ def hinf_synthesis(
                 if cand is None:
                     lo = hi / 4.0
                     break
-                hi, best = hi / 4.0, cand
+                hi, best = min(hi / 4.0, cand[2] * _AB13DD_SLACK), cand
                 if hi < 1e-12:
                     lo = 0.0
                     break
@@ -353,7 +357,7 @@ def hinf_synthesis(
             if cand is None:
                 lo = mid
             else:
-                hi, best = mid, cand
+                hi, best = min(mid, cand[2] * _AB13DD_SLACK), cand  # the loop achieves its norm
         k, cl, nrm, rcond, maxre = best
         sv = sigma_max_sweep(cl, omega)
     ipk = int(np.argmax(sv))

@@ -65,6 +65,7 @@ __all__ = [
     "implemented_controller",
     "DIST_NAMES",
     "COST_NAMES",
+    "cost_names",
     "MEAS_NAMES",
     "CON_NAMES",
     "MEAS_GROUPS",
@@ -121,6 +122,13 @@ COST_NAMES: tuple[str, ...] = (
     + tuple(f"z_td_{c}" for c in CORNERS)
     + ("z_cmv", "z_cmp", "z_cmr")
 )
+
+
+def cost_names(weights: Weights) -> tuple[str, ...]:
+    """Costs of the plant built with ``weights``: :data:`COST_NAMES`, then ``z_ls_*``
+    when the set has a stroke weight."""
+    extra = tuple(f"z_ls_{c}" for c in CORNERS) if weights.ls is not None else ()
+    return COST_NAMES + extra
 
 
 @dataclass(frozen=True)
@@ -250,6 +258,10 @@ def generalized_plant(
         ct.ss(wts.cmp.ss(), inputs=["thdd"], outputs=["z_cmp"], name="W_cmp"),
         ct.ss(wts.cmr.ss(), inputs=["phdd"], outputs=["z_cmr"], name="W_cmr"),
     ]
+    costs = cost_names(wts)
+    if wts.ls is not None:
+        sub.append(_siso_diag(wts.ls.ss(), 4, [f"dl_s_{c}" for c in cn],
+                              [f"z_ls_{c}" for c in cn], "W_ls"))
     for key, sig, fl in (
         ("ref", [f"F_L_{c}" for c in cn], wts.ref_lowpass_hz),
         ("tq", ["T_p", "T_r"], wts.tq_lowpass_hz),
@@ -312,7 +324,7 @@ def generalized_plant(
         )
     )
     inplist = dnames + list(dist) + list(CON_NAMES)
-    outlist = znames + list(COST_NAMES) + list(meas)
+    outlist = znames + list(costs) + list(meas)
     p = ct.interconnect(
         sub,
         inplist=inplist,
@@ -344,11 +356,12 @@ def generalized_plant(
         blocks=tuple(blocks),
         n_delta=len(dnames),
         nw=len(dist),
-        nz=len(COST_NAMES),
+        nz=len(costs),
         nmeas=len(meas),
         ncon=len(CON_NAMES),
         weights=wts,
         dist_names=dist,
+        cost_names=costs,
         meas_names=meas,
     )
     return p, st

@@ -315,6 +315,10 @@ class Weights:
     unscaled D-K step and leaves the D fits a smaller range (the optimal D
     scales of the default set's loops are ~1e-3 across 0.1-100 Hz: the Delta
     channels are in N and N m)."""
+    ls: WeightTF | None = None
+    """W_ls on each suspension deflection dl_s (1/m): the stroke (rattle-space) cost;
+    ``None`` = no such cost (the paper's set has none). When set, the plant has four
+    more costs ``z_ls_FL..RR`` after ``z_cmr``."""
     td_axle_scale: tuple[float, float] = (1.0, 1.0)
     """Multipliers of W_td on the front and rear tires (the paper: one weight for all
     four). The front tires' deflection rises more under body isolation (the front
@@ -350,6 +354,14 @@ class Weights:
             if not isinstance(v, WeightTF):
                 raise WeightsError(f"{n} must be a WeightTF, got {type(v).__name__}")
             v.validate(n)
+        if self.ls is not None:
+            v = self.ls
+            if isinstance(v, Mapping):
+                v = WeightTF.from_dict(v, "ls")
+                object.__setattr__(self, "ls", v)
+            if not isinstance(v, WeightTF):
+                raise WeightsError(f"ls must be a WeightTF or None, got {type(v).__name__}")
+            v.validate("ls")
         ds = self.delta_scale
         if isinstance(ds, list):
             object.__setattr__(self, "delta_scale", tuple(ds))
@@ -399,7 +411,8 @@ class Weights:
         for k, v in d.items():
             if k == "base":
                 continue
-            kw[k] = WeightTF.from_dict(v, k) if k in _TF_FIELDS else v
+            is_tf = k in _TF_FIELDS or (k == "ls" and v is not None)
+            kw[k] = WeightTF.from_dict(v, k) if is_tf else v
         b = base if base is not None else Weights()
         return dataclasses.replace(b, **kw)
 
@@ -419,6 +432,7 @@ def search_family(
     c_hop: float,
     c_tdf: float = 1.0,
     hp_cm_hz: float = 2.0,
+    c_ls: float = 0.0,
     scale: float = 1.0,
     name: str = "candidate",
 ) -> Weights:
@@ -437,12 +451,19 @@ def search_family(
         Front/rear ratio of the tire-deflection weight (``td_axle_scale = (c_tdf, 1)``).
     hp_cm_hz : float
         Corner (Hz) of the comfort weights' double high-pass.
+    c_ls : float
+        Stroke gain (1/m) of W_ls, a first-order low-pass at 2 Hz (double high-pass
+        at 0.3 Hz: quasi-static road warp twists the suspension whatever the
+        controller does, as it does the tires) on each
+        suspension deflection (the travel body isolation adds is below 2 Hz);
+        0 = no stroke cost.
     scale : float
         Multiplies every cost weight (the normalization to gamma = 1).
     """
     for k, v in (("c_cmv", c_cmv), ("c_td", c_td), ("c_hop", c_hop), ("c_tdf", c_tdf),
                  ("hp_cm_hz", hp_cm_hz), ("scale", scale)):
         _num(v, k)
+    _num(c_ls, "c_ls", allow_zero=True)
     lp5 = ((5.0, 0.3), (5.0, 0.3))
     hp_c = (hp_cm_hz, hp_cm_hz)
     hop_z = ((10.5, 0.3 * c_hop),) if c_hop != 1.0 else ()
@@ -456,6 +477,7 @@ def search_family(
         trk=WeightTF(0.01 * s, poles=((0.3,),)),
         td=WeightTF(c_td * s, zeros=hop_z, poles=((20.0,),) + hop_p, highpass_hz=(0.5, 0.5)),
         td_axle_scale=(c_tdf, 1.0),
+        ls=WeightTF(c_ls * scale, poles=((2.0,),), highpass_hz=(0.3, 0.3)) if c_ls > 0 else None,
         cmv=WeightTF(c_cmv * s, highpass_hz=hp_c, poles=lp5),
         cmp=WeightTF(0.5 * c_cmv * s, highpass_hz=hp_c, poles=lp5),
         cmr=WeightTF(0.45 * c_cmv * s, highpass_hz=hp_c, poles=lp5),
@@ -468,10 +490,10 @@ def search_family(
 
 
 DEFAULT_SEARCH_POINT: dict[str, float] = {
-    "c_cmv": 50.0, "c_td": 1000.0, "c_hop": 1.5, "c_tdf": 1.0, "hp_cm_hz": 2.0,
+    "c_cmv": 50.0, "c_td": 1000.0, "c_hop": 1.5, "c_tdf": 1.0, "hp_cm_hz": 2.0, "c_ls": 100.0,
 }
 """The search's choice (tools/weight_search.py, docs/bench_weights.md)."""
-DEFAULT_GAMMA_SEARCH = 13.0
+DEFAULT_GAMMA_SEARCH = 13.1
 """gamma of that point before normalization (rounded); the default set divides every
 cost weight by it, so its gamma is ~1."""
 
