@@ -139,9 +139,13 @@ def test_shipped_controller_is_below_its_certified_peak_on_the_whole_axis(kind):
         certs = closed_loop_certificates(P, K, blocks, nm, nc, st.n_delta, lower=False)
     nom, mu = certs["nominal_hinf"], certs["mu"]
     assert nom.stable and mu.stable
+    # The file's claim: the robust-performance mu peak for PALS-mu, the nominal
+    # gamma for PALS-H-inf (whose mu peak, ~1.32, is not its claim; its mu must
+    # still peak inside the grid, not at the ends or at infinity).
+    mu_level = level if kind == "mu" else mu.peak
     for key in ("1e+04", "1e+06", "inf"):
         assert nom.high_frequency[key] < level, (kind, "norm", key, nom.high_frequency[key])
-        assert mu.high_frequency[key] < level, (kind, "mu", key, mu.high_frequency[key])
+        assert mu.high_frequency[key] < mu_level, (kind, "mu", key, mu.high_frequency[key])
     # The nominal loop's norm (state space, whole axis) is below the robust level.
     assert nom.peak <= level * (1 + 1e-6), (kind, nom.peak, nom.peak_rad_s)
     # The closed loop from the file equals the synthesized loop the file reports.

@@ -26,9 +26,11 @@ def test_pals_synth_regenerates_the_shipped_mu(tmp_path):
     assert new.report["warm_start"]
     assert min(mu["mu_peak"]) <= mu["mu_peak"][0]
     assert mu["mu_reduced"] <= mu["mu_full"] * 1.02
-    # The default set's plant has 83 states (the paper set's 42, where this bar was
-    # 30): the certified closed-loop reduction halves the order.
-    assert mu["order_reduced"] <= mu["order_full"] // 2
+    # The certified closed-loop reduction removes close to half the states: 42-state
+    # paper plant -> <= 30; the first default (83 states) 79 -> 38; the default with
+    # the stroke weight W_ls (95 states, 12 of them W_ls's) 91 -> 47. The bar was
+    # "halves" until W_ls; its 12 states are not all reducible (docs/weights.md).
+    assert mu["order_reduced"] <= 0.55 * mu["order_full"]
 
 
 def test_mu_schemes_build_from_the_shipped_file():

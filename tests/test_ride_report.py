@@ -195,3 +195,25 @@ def test_full_report_of_the_shipped_hinf(lep, tmp_path):
     assert rep["road"]["rear_delay_s"] == pytest.approx(3.076 / (100 / 3.6), rel=1e-12)
     md = ride_markdown(rep)
     assert "| hinf | 0 (2700) | zdd_s |" in md
+
+
+def test_coherent_tracks_add_the_cross_spectrum(lep):
+    """Exponential coherence: at track -> 0 the tracks are identical (PSD of the sum of
+    the two track responses); a large track gives the independent sum; the report's
+    default is the Scenario's coherent road."""
+    from pals_mj.controllers.synthesis.ride import two_track_psd
+
+    w = 2 * np.pi * np.array([0.8, 4.0, 9.0])
+    h, _ = closed_loop_frf(lep, None, w)
+    v, tau = 27.0, 0.1
+    e = np.exp(-1j * w * tau)[:, None]
+    left = h[:, :, 0] + h[:, :, 2] * e
+    right = h[:, :, 1] + h[:, :, 3] * e
+    same = two_track_psd(h, w / (2 * np.pi), tau, 1.0, speed_m_s=v, track_m=0.0)
+    ref = np.abs(left + right) ** 2  # roll (column 2) cancels: compare at round-off
+    np.testing.assert_allclose(same, ref, rtol=1e-12, atol=1e-12 * ref.max())
+    far = two_track_psd(h, w / (2 * np.pi), tau, 1.0, speed_m_s=v, track_m=1e4)
+    np.testing.assert_allclose(far, output_psd(h, w, tau, 1.0), rtol=1e-12)
+    assert RoadSpec().coherence == "exponential"
+    with pytest.raises(ValueError, match="coherence"):
+        RoadSpec(coherence="partial")

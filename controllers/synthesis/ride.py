@@ -34,6 +34,7 @@ __all__ = [
     "RideResponse",
     "ride_response",
     "road_velocity_psd",
+    "two_track_psd",
     "band_mean",
     "band_db",
     "rms_in_band",
@@ -101,27 +102,56 @@ class RideResponse:
         return RIDE_OUTPUTS.index(name)
 
     def psd(self, name: str, road_class: str = "C", speed_kmh: float = 100.0,
-            coherence: str = "exponential", track_m: float = 1.69) -> np.ndarray:
+            coherence: str = "exponential", track_m: float | None = None) -> np.ndarray:
         """One-sided PSD of output ``name`` on the ISO road (units^2/Hz).
 
         ``coherence``: ``"exponential"`` (the Scenario default, magnitude-squared
         coherence ``C(n) = exp(-2 n track)``, in phase: cross spectrum
-        ``sqrt(C) S``) or ``"none"`` (independent tracks).
+        ``sqrt(C) S``) or ``"none"`` (independent tracks); ``track_m`` defaults to
+        the car's mean track (:func:`pals_mj.scenario.road_track_m`).
         """
         v = speed_kmh / 3.6
-        tau = self.wheelbase_m / v
-        h = self.H[:, self.index(name), :]
-        ph = np.exp(-2j * np.pi * self.f_hz * tau)
-        left = h[:, 0] + h[:, 2] * ph
-        right = h[:, 1] + h[:, 3] * ph
-        if coherence == "exponential":
-            c = np.exp(-2.0 * (self.f_hz / v) * track_m)
-        elif coherence == "none":
-            c = np.zeros_like(self.f_hz)
-        else:
-            raise ValueError(f"coherence = {coherence!r} must be 'exponential' or 'none'")
-        cross = 2.0 * np.sqrt(c) * np.real(left * np.conj(right))
-        return road_velocity_psd(road_class, v) * (np.abs(left) ** 2 + np.abs(right) ** 2 + cross)
+        return two_track_psd(self.H[:, self.index(name), :], self.f_hz, self.wheelbase_m / v,
+                             road_velocity_psd(road_class, v), speed_m_s=v,
+                             coherence=coherence, track_m=track_m)
+
+
+def two_track_psd(
+    h: np.ndarray,
+    f_hz: np.ndarray,
+    tau_s: float,
+    gv: float,
+    *,
+    speed_m_s: float,
+    coherence: str = "exponential",
+    track_m: float | None = None,
+) -> np.ndarray:
+    """One-sided PSDs of responses ``h`` (``(nf, ..., 4)``, from each corner's zr' in
+    corner order FL, FR, RL, RR) on a two-track road of velocity PSD ``gv`` per track.
+
+    The rear wheel sees its front wheel's road ``tau_s`` later (``e^{-j w tau}``,
+    exact); left and right tracks are exponentially coherent
+    (``C(n) = exp(-2 n track)``, ``n = f / V``, as the Scenario's road,
+    docs/roads.md) or independent (``coherence="none"``). The one formula for the
+    weight search, the ``--report`` tables and the MuJoCo comparisons.
+    """
+    f = np.asarray(f_hz, dtype=float)
+    ph = np.exp(-2j * np.pi * f * tau_s).reshape((-1,) + (1,) * (h.ndim - 2))
+    left = h[..., 0] + h[..., 2] * ph
+    right = h[..., 1] + h[..., 3] * ph
+    if coherence == "exponential":
+        if track_m is None:
+            from pals_mj.scenario import road_track_m
+
+            track_m = road_track_m()
+        c = np.exp(-2.0 * (f / float(speed_m_s)) * float(track_m))
+    elif coherence == "none":
+        c = np.zeros_like(f)
+    else:
+        raise ValueError(f"coherence = {coherence!r} must be 'exponential' or 'none'")
+    c = c.reshape(ph.shape)
+    cross = 2.0 * np.sqrt(c) * np.real(left * np.conj(right))
+    return gv * (np.abs(left) ** 2 + np.abs(right) ** 2 + cross)
 
 
 def ride_response(

@@ -45,10 +45,12 @@ so a zero controller gives ``F = 0`` and *exactly* the passive response.
 (:func:`pals_mj.roads.iso8608.iso8608_psd`, one-sided, m³). At speed V the
 temporal displacement PSD is ``G_z(f) = G_d(f/V)/V`` and the velocity PSD
 ``G_ż(f) = (2πf)² G_z(f) = (2π n0)² G_d(n0) V``: white (one-sided, (m/s)²/Hz).
-Left and right tracks are independent; each rear wheel sees its front
+Left and right tracks are exponentially coherent as the Scenario's road
+(``RoadSpec.coherence``; or independent); each rear wheel sees its front
 wheel's road ``τ = (a_f + a_r)/V`` later, done exactly as ``e^{−jωτ}``::
 
-    G_o(f) = G_ż Σ_{track ∈ L, R} |H_o,front(jω) + H_o,rear(jω) e^{−jωτ}|²
+    G_o(f) = G_ż (|h_L|² + |h_R|² + 2 sqrt(C(f/V)) Re(h_L h_R*)),
+    h_track = H_o,front(jω) + H_o,rear(jω) e^{−jωτ}
 
 (no Padé approximation). RMS over a band: ``sqrt(∫ G_o df)`` (trapezoid on a
 0.005 Hz grid).
@@ -119,6 +121,15 @@ class RoadSpec:
     """Band of the RMS figures (Hz)."""
     df_hz: float = 0.005
     """Grid step of the band integrals (Hz)."""
+    coherence: str = "exponential"
+    """Left/right tracks: ``exponential`` (the Scenario's road, docs/roads.md) or
+    ``none`` (independent)."""
+    track_m: float | None = None
+    """Track distance of the coherence (m); None = the car's mean track."""
+
+    def __post_init__(self) -> None:
+        if self.coherence not in ("exponential", "none"):
+            raise ValueError(f"coherence = {self.coherence!r} must be 'exponential' or 'none'")
 
     @property
     def speed_m_s(self) -> float:
@@ -255,17 +266,30 @@ def closed_loop_frf(
     return g_or + g_of @ h_f, h_f
 
 
-def output_psd(h: np.ndarray, omega: np.ndarray, tau_s: float, gv: float) -> np.ndarray:
+def output_psd(
+    h: np.ndarray,
+    omega: np.ndarray,
+    tau_s: float,
+    gv: float,
+    *,
+    speed_m_s: float | None = None,
+    coherence: str = "none",
+    track_m: float | None = None,
+) -> np.ndarray:
     """One-sided PSDs of the outputs of ``h`` (``(nf, p, 4)``, from ż_r in corner order).
 
-    Left (FL → RL) and right (FR → RR) tracks independent, each of velocity
-    PSD ``gv``; the rear wheel sees the front's road ``tau_s`` later
-    (``e^{−jωτ}``, exact).
+    Left (FL → RL) and right (FR → RR) tracks of velocity PSD ``gv`` each; the
+    rear wheel sees the front's road ``tau_s`` later (``e^{−jωτ}``, exact).
+    Tracks independent (``coherence="none"``) or exponentially coherent
+    (``"exponential"``, needs ``speed_m_s``): :func:`ride.two_track_psd`, the
+    one formula.
     """
-    e = np.exp(-1j * np.asarray(omega) * tau_s)[:, None]
-    left = h[:, :, 0] + h[:, :, 2] * e
-    right = h[:, :, 1] + h[:, :, 3] * e
-    return gv * (np.abs(left) ** 2 + np.abs(right) ** 2)
+    from pals_mj.controllers.synthesis.ride import two_track_psd
+
+    if coherence != "none" and speed_m_s is None:
+        raise ValueError("speed_m_s is needed for coherent tracks")
+    return two_track_psd(h, np.asarray(omega) / (2.0 * math.pi), tau_s, gv,
+                         speed_m_s=speed_m_s or 1.0, coherence=coherence, track_m=track_m)
 
 
 def _band_rms(f: np.ndarray, psd: np.ndarray, lo: float, hi: float) -> np.ndarray:
@@ -294,7 +318,8 @@ def _ride_psds(
     h_o, h_f = closed_loop_frf(lep, controller, w, mass_scale=mass_scale, lag_hz=lag_hz)
     tau = (lep.a_f_m + lep.a_r_m) / road.speed_m_s
     gv = road_velocity_psd(road)
-    return output_psd(h_o, w, tau, gv), output_psd(h_f, w, tau, gv)
+    kw = {"speed_m_s": road.speed_m_s, "coherence": road.coherence, "track_m": road.track_m}
+    return output_psd(h_o, w, tau, gv, **kw), output_psd(h_f, w, tau, gv, **kw)
 
 
 def _grid(road: RoadSpec, extra: Sequence[float] = ()) -> np.ndarray:
@@ -335,7 +360,10 @@ def ride_table(
             "rear_delay_s": (lep.a_f_m + lep.a_r_m) / road.speed_m_s,
             "velocity_psd_m2_s2_per_Hz": road_velocity_psd(road),
             "band_hz": list(road.band_hz),
-            "tracks": "left/right independent, rear = front delayed (exact e^{-j w tau})",
+            "tracks": (
+                "left/right independent" if road.coherence == "none"
+                else "left/right exponentially coherent, C(n) = exp(-2 n track)"
+            ) + ", rear = front delayed (exact e^{-j w tau})",
         },
         "actuator_lag_hz": actuator_bandwidth_hz() if lag_hz is None else float(lag_hz),
         "controllers": {},
@@ -571,7 +599,7 @@ def ride_markdown(rep: Mapping[str, object]) -> str:
     lines = [
         "# Physical synthesis report (linear loop, weight-free)",
         "",
-        f"ISO 8608 class {road['class']} at {road['speed_kmh']:g} km/h, tracks independent, "
+        f"ISO 8608 class {road['class']} at {road['speed_kmh']:g} km/h, {road['tracks']}; "
         f"rear delayed {road['rear_delay_s']:.4f} s (exact); actuator lag "
         f"{rep['actuator_lag_hz']:g} Hz. Figures are controlled vs passive: PSD change in dB "
         "(negative = less than passive), RMS over "
