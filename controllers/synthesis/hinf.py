@@ -177,6 +177,16 @@ class _FreqResp:
         return np.array([np.linalg.norm(self(w), 2) for w in np.asarray(omega, dtype=float)])
 
 
+def default_sweep(sys: ct.StateSpace, n: int = 500) -> np.ndarray:
+    """Check grid of a stable system: ``n`` log points over 1e-4 ... 1e5 rad/s, plus
+    every pole's modulus and imaginary part in that range (where a lightly damped
+    mode's peak lies)."""
+    lam = np.linalg.eigvals(np.asarray(sys.A)) if sys.nstates else np.zeros(0)
+    extra = np.concatenate([np.abs(lam), np.abs(lam.imag)])
+    extra = extra[(extra >= 1e-4) & (extra <= 1e5)]
+    return np.unique(np.concatenate([np.logspace(-4, 5, n), extra]))
+
+
 def sigma_max_sweep(sys: ct.StateSpace, omega: np.ndarray) -> np.ndarray:
     """Largest singular value of ``sys(j omega)`` on a grid (numpy only, see :class:`_FreqResp`)."""
     return _FreqResp(sys).sigma_max(omega)
@@ -260,7 +270,8 @@ def hinf_synthesis(
         Give up (``HinfError``) above this gamma.
     sweep : ndarray, optional
         Frequencies (rad/s) of the final independent check; default
-        ``logspace(-4, 5, 1500)``.
+        :func:`default_sweep` of the closed loop (500 log points over 1e-4 ... 1e5
+        rad/s plus every closed-loop pole's ``|lambda|`` and ``|Im lambda|``).
 
     Returns
     -------
@@ -292,7 +303,7 @@ def hinf_synthesis(
         raise ValueError(f"rtol = {rtol!r} must be in [1e-8, 0.5]")
     if not (np.isfinite(gamma_start) and 0 < gamma_start < gamma_max):
         raise ValueError(f"gamma_start = {gamma_start!r} must be in (0, gamma_max = {gamma_max})")
-    omega = np.logspace(-4, 5, 1500) if sweep is None else np.asarray(sweep, dtype=float)
+    omega = None if sweep is None else np.asarray(sweep, dtype=float)
     a, b, c, d = (np.asarray(m, dtype=float) for m in (p.A, p.B, p.C, p.D))
     n, m, np_ = a.shape[0], b.shape[1], c.shape[0]
     nw, nz = m - ncon, np_ - nmeas
@@ -359,6 +370,8 @@ def hinf_synthesis(
             else:
                 hi, best = min(mid, cand[2] * _AB13DD_SLACK), cand  # the loop achieves its norm
         k, cl, nrm, rcond, maxre = best
+        if omega is None:
+            omega = default_sweep(cl)
         sv = sigma_max_sweep(cl, omega)
     ipk = int(np.argmax(sv))
     if sv[ipk] > hi * (1.0 + 1e-6):
