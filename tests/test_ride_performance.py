@@ -17,7 +17,7 @@ from scipy import signal
 
 from pals_mj.controllers.io import load_controller
 from pals_mj.controllers.runtime.registry import controller_file_path, make_controller
-from pals_mj.controllers.synthesis.ride import ride_response
+from pals_mj.controllers.synthesis.ride import ride_response, welch_expected
 from pals_mj.scenario import Scenario
 from pals_mj.sim.loop import Simulation
 from pals_mj.vehicle import names
@@ -91,7 +91,6 @@ CASES = [("mu", m) for m in MASSES] + [("hinf", 2700.0)]
 #   day a design reaches it the XPASS fails the suite until the docs say so.
 DELIVERED_DLT_RATIO = 1.20  # measured worst corner 1.164 (front, 2403 kg): the price of the
 #                             4 Hz gain (docs/weights.md: 8.8 dB at 1.13 before, 11.9 at 1.16 now)
-DELIVERED_LINEAR_DB = 1.5  # measured worst band: see docs/weights.md
 
 
 @pytest.mark.parametrize("case", CASES, ids=[f"{c}-{m:.0f}" for c, m in CASES])
@@ -136,9 +135,12 @@ def _linear_vs_mujoco(road) -> tuple[float, int]:
     MuJoCo (PALS-mu, 2700 kg), dB, and where."""
     lep = linear_equivalent()
     k = load_controller(controller_file_path("mu")).sys
-    f = np.linspace(0.5, 12.0, 1151)
-    lin_c = ride_response(lep, k, f).psd("zdd_s")
-    lin_p = ride_response(lep, None, f).psd("zdd_s")
+    # The linear PSDs as the MuJoCo side's estimator sees them: the Welch average
+    # (4 s Hann segments) has expectation S * K, which fills the controlled loop's
+    # 4-5 Hz notch by ~0.45 dB (tests/test_ride_report.py checks the formula).
+    f = np.arange(0.005, 40.0, 0.005)
+    lin_c = welch_expected(f, ride_response(lep, k, f).psd("zdd_s"), FS, int(4 * FS))
+    lin_p = welch_expected(f, ride_response(lep, None, f).psd("zdd_s"), FS, int(4 * FS))
     mc, mp = road[("mu", 2700.0)], road[("passive", 2700.0)]
     worst, at = 0.0, 0
     for lo in range(1, 10):
@@ -151,16 +153,10 @@ def _linear_vs_mujoco(road) -> tuple[float, int]:
     return worst, at
 
 
-def test_linear_prediction_delivered(road):
-    """Measured: within 0.25 dB except around the controlled loop's 4-5 Hz notch
-    (linear 11.5 dB, MuJoCo 10.4 dB below passive there) and at 1-2 Hz (~1 dB)."""
-    worst, at = _linear_vs_mujoco(road)
-    assert worst <= DELIVERED_LINEAR_DB, f"linear vs MuJoCo {worst:.2f} dB at {at}-{at + 1} Hz"
-
-
-@pytest.mark.xfail(strict=True, reason="issue 9's bar: linear vs MuJoCo 1.15 dB at 4-5 Hz "
-                   "(the 4-5 Hz notch of the controlled loop; docs/weights.md)")
 def test_linear_prediction_matches_mujoco_1_to_10_hz(road):
+    """Measured (mu, 2700 kg): worst band 0.72 dB (4-5 Hz); compared
+    with the exact linear PSD instead of its Welch expectation the 4-5 Hz notch
+    differs by 1.14 dB (docs/weights.md)."""
     worst, at = _linear_vs_mujoco(road)
     assert worst <= 1.0, f"linear vs MuJoCo differ by {worst:.2f} dB at {at}-{at + 1} Hz"
 

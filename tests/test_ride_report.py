@@ -217,3 +217,25 @@ def test_coherent_tracks_add_the_cross_spectrum(lep):
     assert RoadSpec().coherence == "exponential"
     with pytest.raises(ValueError, match="coherence"):
         RoadSpec(coherence="partial")
+
+
+def test_welch_expected_matches_the_average_welch_estimate_of_a_notched_process():
+    """A process with a deep, narrow notch: the mean of many Welch estimates (4 s Hann
+    segments) equals S * K, not S -- the kernel fills the notch."""
+    from scipy import signal
+
+    from pals_mj.controllers.synthesis.ride import welch_expected
+
+    fs, n = 200.0, 800
+    notch = signal.iirnotch(10.0, 4.0, fs=fs)  # 10 Hz notch, Q = 4
+    rng = np.random.default_rng(3)
+    x = signal.lfilter(*notch, rng.standard_normal(400_000))
+    f, pw = signal.welch(x, fs=fs, nperseg=n)
+    _, h = signal.freqz(*notch, worN=2 * np.pi * f / fs)
+    exact = 2.0 / fs * np.abs(h) ** 2  # one-sided PSD of filtered unit white noise
+    expected = welch_expected(f, exact, fs, n)
+    at = np.argmin(np.abs(f - 10.0))
+    assert exact[at] < 1e-6 * exact.max()  # the true notch is deep
+    band = (f > 5) & (f < 15)
+    np.testing.assert_allclose(pw[band], expected[band], rtol=0.08)  # 499 averages
+    assert pw[at] > 1e3 * exact[at]  # the estimate does not see the true depth

@@ -38,6 +38,7 @@ __all__ = [
     "band_mean",
     "band_db",
     "rms_in_band",
+    "welch_expected",
     "RIDE_OUTPUTS",
 ]
 
@@ -248,3 +249,49 @@ def rms_in_band(f: np.ndarray, p: np.ndarray, lo: float, hi: float) -> float:
     """RMS of a signal from its one-sided PSD over ``[lo, hi]`` Hz."""
     m = (f >= lo) & (f <= hi)
     return float(np.sqrt(np.trapezoid(p[m], f[m])))
+
+
+def welch_expected(
+    f_hz: np.ndarray,
+    psd: np.ndarray,
+    fs_hz: float,
+    nperseg: int,
+    window: str = "hann",
+    span_hz: float = 3.0,
+) -> np.ndarray:
+    """What a Welch estimate of a process with PSD ``psd`` returns on average.
+
+    A Welch average of windowed periodograms has expectation ``S * K``: the true
+    PSD convolved with the window's spectral kernel
+    ``K(nu) = |sum_n w_n exp(-j 2 pi nu n / fs)|^2 / (fs sum_n w_n^2)``, which
+    integrates to 1 (Welch 1967; Bendat & Piersol, *Random Data*, 11.5). A
+    notch narrower than the kernel (a 4 s Hann segment: main lobe +-0.5 Hz) is
+    filled in by it; compare a MuJoCo Welch PSD with this, not with ``psd``.
+
+    Parameters
+    ----------
+    f_hz : ndarray
+        Uniform grid (Hz), ascending, starting near 0 (the kernel is truncated at
+        the grid's ends).
+    psd : ndarray
+        One-sided PSD on ``f_hz``.
+    fs_hz, nperseg, window
+        The Welch estimator's sample rate, segment length and window
+        (``scipy.signal.get_window`` name).
+    span_hz : float
+        Half-width of the kernel kept (its tails beyond are < 1e-6 of the peak for Hann
+        at 4 s segments).
+    """
+    from scipy import signal
+
+    f = np.asarray(f_hz, dtype=float)
+    df = np.diff(f)
+    if f.size < 3 or not np.allclose(df, df[0], rtol=1e-6, atol=0.0):
+        raise ValueError("f_hz must be a uniform grid of at least 3 points")
+    step = float(df[0])
+    nu = np.arange(-span_hz, span_hz + 0.5 * step, step)
+    w = signal.get_window(window, int(nperseg))
+    n = np.arange(int(nperseg)) / float(fs_hz)
+    kern = np.abs(np.exp(-2j * np.pi * np.outer(nu, n)) @ w) ** 2
+    kern /= kern.sum() * step
+    return np.convolve(np.asarray(psd, dtype=float), kern * step, mode="same")
