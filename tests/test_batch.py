@@ -316,6 +316,39 @@ def test_report_has_a_row_for_every_number_of_the_papers_table(tmp_path):
     assert (out / "rms_over_payload.png").is_file() and (out / "COMPLETE").is_file()
 
 
+def test_report_handling_figures_and_power_from_the_runs_time_series(tmp_path):
+    """The handling figures are drawn from each manoeuvre run's time series; the power
+    table is the mean and peak of the four corners' battery power summed."""
+    from pals_mj.analysis.metrics import add_improvements
+    from pals_mj.report.build import build_report, handling_power, handling_series
+
+    b = tmp_path / "b"
+    t = np.linspace(0.0, 6.0, 601)
+    rows = []
+    for k, s in enumerate(("passive", "pid", "pid-hinf", "pid-mu")):
+        for man in ("steady-cornering", "step-steer", "brake-in-turn"):
+            rid = f"{man}-{s}"
+            rows.append({"run_id": rid, "group": man, "sc_road": "flat", "sc_manoeuvre": man,
+                         "sc_controller": s, "sc_sprung_mass_kg": 2700.0, "status": "ok"})
+            p = store.run_path(b, rid)
+            p.mkdir(parents=True)
+            corner_power = np.outer(100.0 * (k + 1) * (1.0 + np.sin(t)), [0.1, 0.2, 0.3, 0.4])
+            np.savez(p / "timeseries.npz", t=t, roll=0.01 * (4 - k) * t / 6.0,
+                     pitch=np.zeros_like(t), lateral_acc=t, battery_power=corner_power)
+    store.write_table(b, add_improvements(rows))
+    ser = handling_series(b, store.read_table(b), "step-steer")
+    assert list(ser) == ["passive", "pid", "pid-hinf", "pid-mu"]
+    np.testing.assert_allclose(ser["pid"]["roll"][-1], 0.03 * 180.0 / np.pi)
+    pw = handling_power(b, store.read_table(b))
+    ref = 200.0 * (1.0 + np.sin(t))  # pid: k = 1, the corners' shares sum to 1
+    assert pw["pid"]["brake-in-turn"]["mean_W"] == pytest.approx(ref.mean(), rel=1e-12)
+    assert pw["pid"]["brake-in-turn"]["peak_W"] == pytest.approx(ref.max(), rel=1e-12)
+    out = build_report(b)
+    for f in ("cornering_roll_vs_ay.png", "step_steer_roll_power.png",
+              "brake_in_turn_pitch_roll.png", "handling_power.png"):
+        assert (out / f).is_file(), f
+
+
 def test_vehicle_parameter_sweep_damper_scale(tmp_path):
     spec = parse_spec({"sim": {"settle_s": 0.2}, "group": [{
         "name": "g", "road": "bump", "bump_start_m": 2.0, "duration_s": 0.5,

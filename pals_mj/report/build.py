@@ -11,7 +11,15 @@ qualitative claims with the numbers that judge them, and PNG figures:
 * ``bump_time_history_nominal.png``: bump time histories at M_nom (z_s'', FL tire
   deflection, battery power where the runs have it);
 * ``rms_improvement_bars.png``: RMS improvement over passive per scheme at M_min,
-  M_nom, M_max (class C).
+  M_nom, M_max (class C);
+* the handling figures (M_nom, the PID schemes against passive):
+  ``cornering_roll_vs_ay.png`` (ISO 4138: roll angle against lateral
+  acceleration, fig1-20), ``step_steer_roll_power.png`` (ISO 7401: roll and
+  total battery power over time, fig1-21/22), ``brake_in_turn_pitch_roll.png``
+  (ISO 7975: pitch and roll over time, fig1-23/24) and
+  ``handling_power.png`` (mean and peak battery power per scheme and
+  manoeuvre, fig1-25...27). Battery power needs ``actuator = "pmsm"`` (the
+  shipped spec's manoeuvres have it).
 """
 
 from __future__ import annotations
@@ -241,7 +249,105 @@ def _figures(batch_dir: Path, rows: list[dict], folder: Path) -> list[str]:
     over_payload("bump", [("heave_acc_p2p", "z_s'' peak-to-peak (m/s^2)", False),
                           ("tire_defl_FL_p2p", "FL tire deflection p2p (m)", False)],
                  "bump_p2p_over_payload.png", "bump 0.05 x 2 m, 20 km/h")
+    written += _handling_figures(batch_dir, rows, folder, plt)
     return written
+
+
+HANDLING_SCHEMES = ("passive", "pid", "pid-hinf", "pid-mu")
+_DEG = 180.0 / math.pi
+
+
+def handling_series(batch_dir: Path, rows: list[dict], manoeuvre: str) -> dict[str, dict]:
+    """Time series of each scheme's run of ``manoeuvre`` at M_nom: t, roll and pitch (deg),
+    lateral acceleration (m/s^2), total battery power (W; NaN without the PMSM drive)."""
+    out = {}
+    for s in HANDLING_SCHEMES:
+        hit = _ok(rows, manoeuvre, s, M_NOM) or _ok(rows, manoeuvre, s)
+        p = store.run_path(batch_dir, hit[0]["run_id"]) / "timeseries.npz" if hit else None
+        if p is None or not p.is_file():
+            continue
+        with np.load(p) as z:
+            pw = (z["battery_power"].sum(axis=1) if "battery_power" in z.files
+                  else np.full(z["t"].shape, np.nan))
+            out[s] = {"t": z["t"], "roll": z["roll"] * _DEG, "pitch": z["pitch"] * _DEG,
+                      "lateral_acc": z["lateral_acc"], "power": pw}
+    return out
+
+
+def _handling_figures(batch_dir: Path, rows: list[dict], folder: Path, plt) -> list[str]:
+    written = []
+    corner = handling_series(batch_dir, rows, "steady-cornering")
+    if corner:
+        fig, ax = plt.subplots(figsize=(6.5, 4.5))
+        for s, z in corner.items():
+            ax.plot(np.abs(z["lateral_acc"]), np.abs(z["roll"]), label=s, lw=1)
+        ax.set(xlabel="|lateral acceleration| (m/s^2)", ylabel="|roll angle| (deg)",
+               title=f"ISO 4138 steady-state cornering, 100 km/h, M_s = {M_NOM:g} kg")
+        ax.grid(True, alpha=0.3)
+        ax.legend()
+        fig.tight_layout()
+        fig.savefig(folder / "cornering_roll_vs_ay.png", dpi=110)
+        plt.close(fig)
+        written.append("cornering_roll_vs_ay.png")
+    for man, name, panels, title in (
+        ("step-steer", "step_steer_roll_power.png", (("roll", "roll (deg)"),
+                                                     ("power", "battery power (kW)")),
+         "ISO 7401 step steer, 100 km/h"),
+        ("brake-in-turn", "brake_in_turn_pitch_roll.png", (("pitch", "pitch (deg, + nose down)"),
+                                                           ("roll", "roll (deg)")),
+         "ISO 7975 brake in a turn, 80 km/h"),
+    ):
+        ser = handling_series(batch_dir, rows, man)
+        if not ser:
+            continue
+        fig, axes = plt.subplots(len(panels), 1, figsize=(8, 2.8 * len(panels)), sharex=True)
+        for ax, (key, label) in zip(axes, panels, strict=True):
+            for s, z in ser.items():
+                y = z[key] / 1e3 if key == "power" else z[key]
+                if np.any(np.isfinite(y)):
+                    ax.plot(z["t"], y, label=s, lw=1)
+            ax.set(ylabel=label)
+            ax.grid(True, alpha=0.3)
+        axes[0].set(title=f"{title}, M_s = {M_NOM:g} kg")
+        axes[-1].set(xlabel="t (s)")
+        axes[0].legend(ncol=4, fontsize=8)
+        fig.tight_layout()
+        fig.savefig(folder / name, dpi=110)
+        plt.close(fig)
+        written.append(name)
+    stats = handling_power(batch_dir, rows)
+    if stats:
+        mans = [m for m in MANOEUVRE_CASES if any(m in v for v in stats.values())]
+        fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+        width = 0.8 / max(1, len(stats))
+        for j, (s, per) in enumerate(stats.items()):
+            x = np.arange(len(mans)) + (j - (len(stats) - 1) / 2) * width
+            for ax, k in zip(axes, ("mean_W", "peak_W"), strict=True):
+                ax.bar(x, [per.get(m, {}).get(k, np.nan) / 1e3 for m in mans], width, label=s)
+        for ax, lab in zip(axes, ("mean battery power (kW)", "peak battery power (kW)"),
+                           strict=True):
+            ax.set_xticks(np.arange(len(mans)), mans, fontsize=8)
+            ax.set(ylabel=lab)
+            ax.grid(True, axis="y", alpha=0.3)
+        axes[0].legend(fontsize=8)
+        fig.suptitle(f"battery power in the manoeuvres, M_s = {M_NOM:g} kg (all four corners)")
+        fig.tight_layout()
+        fig.savefig(folder / "handling_power.png", dpi=110)
+        plt.close(fig)
+        written.append("handling_power.png")
+    return written
+
+
+def handling_power(batch_dir: Path, rows: list[dict]) -> dict[str, dict[str, dict[str, float]]]:
+    """Mean and peak total battery power (W) per scheme and manoeuvre (PMSM runs only)."""
+    out: dict[str, dict[str, dict[str, float]]] = {}
+    for man in MANOEUVRE_CASES:
+        for s, z in handling_series(batch_dir, rows, man).items():
+            pw = z["power"]
+            if pw.size and np.all(np.isfinite(pw)):
+                out.setdefault(s, {})[man] = {"mean_W": float(np.mean(pw)),
+                                              "peak_W": float(np.max(pw))}
+    return out
 
 
 MC_METRICS = ("heave_acc_rms", "heave_acc_aw_wk", "heave_acc_psd4hz_impr_db",
@@ -328,6 +434,16 @@ def build_report(batch_dir: str | Path, out_dir: str | Path | None = None) -> Pa
                          for m in MC_METRICS]
                 md.append(f"| {e['group']} | {e['scheme']} | {e['n']} | " + " | ".join(cells)
                           + " |")
+        hp = handling_power(b, rows)
+        if hp:
+            mans = [m for m in MANOEUVRE_CASES if any(m in v for v in hp.values())]
+            md += ["", f"## Handling: battery power, all four corners (M_s = {M_NOM:g} kg)", "",
+                   "| scheme | " + " | ".join(f"{m}: mean / peak (kW)" for m in mans) + " |",
+                   "| --- |" + " --- |" * len(mans)]
+            for sch, per in hp.items():
+                cells = [f"{per[m]['mean_W'] / 1e3:.3f} / {per[m]['peak_W'] / 1e3:.3f}"
+                         if m in per else "--" for m in mans]
+                md.append(f"| {sch} | " + " | ".join(cells) + " |")
         md += ["", "## Figures", ""] + [f"![{f}]({f})" for f in figs]
         (tmp / "report.md").write_text("\n".join(md) + "\n")
     return out
