@@ -362,22 +362,8 @@ class Weights:
             if not isinstance(v, WeightTF):
                 raise WeightsError(f"ls must be a WeightTF or None, got {type(v).__name__}")
             v.validate("ls")
-        ds = self.delta_scale
-        if isinstance(ds, list):
-            object.__setattr__(self, "delta_scale", tuple(ds))
-            ds = self.delta_scale
-        if not isinstance(ds, tuple) or len(ds) != 3:
-            raise WeightsError(f"delta_scale = {ds!r} must be 3 positive numbers (dM, dcf, dcr)")
-        for i, v in enumerate(ds):
-            _num(v, f"delta_scale[{i}]")
-        ta = self.td_axle_scale
-        if isinstance(ta, list):
-            object.__setattr__(self, "td_axle_scale", tuple(ta))
-            ta = self.td_axle_scale
-        if not isinstance(ta, tuple) or len(ta) != 2:
-            raise WeightsError(f"td_axle_scale = {ta!r} must be 2 positive numbers (front, rear)")
-        for i, v in enumerate(ta):
-            _num(v, f"td_axle_scale[{i}]")
+        self._positive_tuple("delta_scale", 3, "dM, dcf, dcr")
+        self._positive_tuple("td_axle_scale", 2, "front, rear")
         if self.measurements not in MEASUREMENT_SETS:
             raise WeightsError(
                 f"measurements = {self.measurements!r} must be one of {sorted(MEASUREMENT_SETS)}"
@@ -386,6 +372,16 @@ class Weights:
             raise WeightsError(f"blend = {self.blend!r} must be 'tracked' or 'feedforward'")
         if not isinstance(self.actuator_lag, bool):
             raise WeightsError(f"actuator_lag = {self.actuator_lag!r} must be true or false")
+
+    def _positive_tuple(self, name: str, n: int, what: str) -> None:
+        v = getattr(self, name)
+        if isinstance(v, list):
+            v = tuple(v)
+            object.__setattr__(self, name, v)
+        if not isinstance(v, tuple) or len(v) != n:
+            raise WeightsError(f"{name} = {v!r} must be {n} positive numbers ({what})")
+        for i, x in enumerate(v):
+            _num(x, f"{name}[{i}]")
 
     def as_dict(self) -> dict[str, Any]:
         """The fields as a plain dict (for reports, controller files and weight files)."""
