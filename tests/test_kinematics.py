@@ -78,3 +78,29 @@ def test_rocker_torque_step_changes_tire_load_by_virtual_work():
     kt, kw = lep.k_t_N_per_m, lep.k_eq_N_per_m[0]
     expect = kt / (kt + kw) * 100.0 / lep.beta_m_per_rad[0]
     assert f1 - f0 == pytest.approx(expect, rel=0.02)
+
+
+def test_beta_table_memo_returns_the_geometry_of_the_vehicle_asked_for():
+    """The per-process memo of beta_table: equal to a fresh computation, keyed on the
+    geometry (another rocker tip gives another table), and safe against mutation."""
+    import dataclasses
+
+    import numpy as np
+
+    from pals_mj.vehicle.kinematics import CornerKinematics, beta_table
+    from pals_mj.vehicle.params import VehicleParams
+
+    vp = VehicleParams()
+    s, tab = beta_table(vp)
+    fresh = [CornerKinematics(vp.rear, vp).beta(x) for x in s[::20]]
+    np.testing.assert_allclose(tab[1][::20], fresh, rtol=0, atol=0)
+    tab[:] = 0.0  # a caller's mutation must not reach the memo
+    assert np.all(beta_table(vp)[1] > 0)
+    hp = vp.front.hardpoints
+    tip = (hp.rocker_tip[0], hp.rocker_tip[1], hp.rocker_tip[2] + 0.01)
+    front2 = dataclasses.replace(vp.front, hardpoints=dataclasses.replace(hp, rocker_tip=tip))
+    vp2 = dataclasses.replace(vp, front=front2)
+    _, tab2 = beta_table(vp2)
+    ref2 = [CornerKinematics(front2, vp2).beta(x) for x in s[::20]]
+    np.testing.assert_allclose(tab2[0][::20], ref2, rtol=0, atol=0)
+    assert not np.allclose(tab2[0], beta_table(vp)[0])

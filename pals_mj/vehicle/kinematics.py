@@ -269,8 +269,19 @@ def beta_table(vp: VehicleParams, travel_m: np.ndarray = BETA_TABLE_TRAVEL_M
     the sensing kernel interpolates it at each corner's deflection.
     """
     s = np.asarray(travel_m, dtype=float)
-    tab = []
-    for ax in (vp.front, vp.rear):
-        k = CornerKinematics(ax, vp)
-        tab.append(np.array([k.beta(x) for x in s]))
-    return s, np.array(tab)
+    # Memoized per process: the table is pure geometry (0.15 s to build, most of a
+    # Simulation's set-up) and every run of a batch or a test with the same
+    # hardpoints shares it. The key is all that CornerKinematics reads.
+    key = (vp.front, vp.rear, vp.tire.unloaded_radius_m, vp.actuator.reflected_inertia_kgm2,
+           s.tobytes())
+    tab = _BETA_TABLES.get(key)
+    if tab is None:
+        tab = np.array([[CornerKinematics(ax, vp).beta(x) for x in s]
+                        for ax in (vp.front, vp.rear)])
+        if len(_BETA_TABLES) >= 64:
+            _BETA_TABLES.clear()
+        _BETA_TABLES[key] = tab
+    return s.copy(), tab.copy()
+
+
+_BETA_TABLES: dict[tuple, np.ndarray] = {}
