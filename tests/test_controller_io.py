@@ -97,3 +97,27 @@ def test_registry_builds_every_available_controller():
         make_controller("nonsense")
     with pytest.raises(FileNotFoundError, match="mu"):
         make_controller("mu", controller_dir="/nonexistent")
+
+
+@pytest.mark.parametrize("name", ["hinf", "mu", "pid-mu"])
+def test_compiled_control_path_gives_the_numpy_paths_trajectory(name):
+    """issue 10: the compiled LTI kernel and the numpy reference path of the same
+    controller give the same run to 1e-9 (relative to each signal's range)."""
+    from pals_mj.scenario import Scenario
+    from pals_mj.sim.loop import Simulation
+
+    def run(compiled: bool):
+        c = make_controller(name)
+        lti = c.robust if hasattr(c, "robust") else c
+        assert isinstance(lti, LTIController)
+        lti.compiled = compiled
+        sc = Scenario(road="iso8608", road_class="C", speed_kmh=100.0, duration_s=2.0, seed=2,
+                      controller=name)
+        return Simulation(sc.vehicle(), c, sc.sim_config(), heightfield=sc.heightfield()).run()
+
+    a, b = run(True), run(False)
+    for sig in ("torque_demand", "rocker_torque", "heave_acc", "susp_defl", "tire_defl"):
+        x, y = np.asarray(a[sig]), np.asarray(b[sig])
+        scale = max(float(np.ptp(y)), 1e-12)
+        assert np.max(np.abs(x - y)) <= 1e-9 * scale, (sig, np.max(np.abs(x - y)) / scale)
+    assert np.ptp(np.asarray(a["torque_demand"])) > 10.0  # the controller did act

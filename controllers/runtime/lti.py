@@ -29,6 +29,11 @@ A continuous controller is discretized at the control period by the Tustin
 (bilinear) map in :meth:`LTIController.reset`, which keeps every stable pole
 stable; a discrete one must have the control period as its sample time. The
 recursion is ``u_k = C x_k + D y_k``, ``x_{k+1} = A x_k + B y_k``.
+
+Compiled path (``compiled=True``, the default): the measurement vector, the
+recursion and the torque clip run in one numba kernel (:func:`_lti_kernel`),
+with the state updated in place; ``compiled=False`` is the numpy path, kept as
+its reference (the two agree to round-off: tests/test_controller_io.py).
 """
 
 from __future__ import annotations
@@ -36,6 +41,7 @@ from __future__ import annotations
 import math
 
 import control as ct
+import numba
 import numpy as np
 
 from pals_mj.controllers.io import MEAS_NAMES
@@ -89,6 +95,45 @@ def measurement_vector(meas: Measurements, f_ref: np.ndarray | None = None) -> n
     return y
 
 
+@numba.njit(cache=True)
+def _lti_kernel(x, a, b, c, d, sel, rocker_torque, beta, susp_defl, acc, f_ref, limit,
+                y, u, out):
+    """One control period: y by the selector, u = C x + D y, x <- A x + B y, the torques
+    beta u clipped at +-limit into ``out``. Returns -1, or the index of a bad beta."""
+    for i in range(4):
+        if not beta[i] > 0.0:
+            return i
+    for j in range(sel.size):
+        k = sel[j]
+        if k < 4:
+            y[j] = f_ref[k] - rocker_torque[k] / beta[k]
+        elif k < 8:
+            y[j] = susp_defl[k - 4]
+        else:
+            y[j] = acc[k - 8]
+    n = x.size
+    for i in range(u.size):
+        s = 0.0
+        for j in range(n):
+            s += c[i, j] * x[j]
+        for j in range(y.size):
+            s += d[i, j] * y[j]
+        u[i] = s
+    xn = np.empty(n)
+    for i in range(n):
+        s = 0.0
+        for j in range(n):
+            s += a[i, j] * x[j]
+        for j in range(y.size):
+            s += b[i, j] * y[j]
+        xn[i] = s
+    x[:] = xn
+    for i in range(4):
+        t = beta[i] * u[i]
+        out[i] = min(limit, max(-limit, t))
+    return -1
+
+
 class LTIController:
     """A :class:`~pals_mj.interface.Controller` that runs a linear controller.
 
@@ -104,6 +149,8 @@ class LTIController:
         Clip of the torque demands (N m), default the actuator's peak torque.
     initial_state : {"steady", "zero"}, optional
         Switch-on state (module docstring), default ``"steady"``.
+    compiled : bool, optional
+        Run the compiled kernel (default) or the numpy reference path.
     """
 
     def __init__(
@@ -112,6 +159,7 @@ class LTIController:
         name: str = "lti",
         torque_limit_Nm: float | None = None,
         initial_state: str = "steady",
+        compiled: bool = True,
     ):
         if not isinstance(sys, ct.StateSpace):
             raise TypeError(f"sys must be a control.StateSpace, got {type(sys).__name__}")
@@ -129,6 +177,11 @@ class LTIController:
         self._abcd: tuple[np.ndarray, ...] | None = None
         self._x = np.zeros(sys.nstates)
         self._started = False
+        self.compiled = bool(compiled)
+        self._y = np.zeros(len(self._sel))
+        self._u = np.zeros(4)
+        self._zero_ref = np.zeros(4)
+        self._acc = np.zeros(3)
 
     def reset(self, control_period_s: float) -> None:
         """Discretize (Tustin) at the control period and zero the state."""
@@ -145,7 +198,8 @@ class LTIController:
                     f"control_period_s = {dt} differs from the controller's sample time "
                     f"{self.sys.dt}"
                 )
-            self._abcd = tuple(np.asarray(m, dtype=float) for m in (sd.A, sd.B, sd.C, sd.D))
+            self._abcd = tuple(np.ascontiguousarray(m, dtype=float)
+                               for m in (sd.A, sd.B, sd.C, sd.D))
             self._dt = dt
         self._x = np.zeros(self.sys.nstates)
         self._started = False
@@ -183,6 +237,9 @@ class LTIController:
         """Advance one period; the force demands F_RC (N) for this instant."""
         if self._abcd is None:
             raise RuntimeError("call reset(control_period_s) before step()")
+        if self.compiled and self._started:
+            self._compiled_step(meas, f_ref)
+            return self._u.copy()
         y = measurement_vector(meas, f_ref)[self._sel]
         if not self._started:
             self._started = True
@@ -195,9 +252,29 @@ class LTIController:
 
     def step_with_reference(self, meas: Measurements, f_ref: np.ndarray | None) -> np.ndarray:
         """Torque demands (N m) tracking the force reference ``f_ref`` (N)."""
+        if self.compiled and self._started and self._abcd is not None:
+            return self._compiled_step(meas, f_ref)
         f = self.force_demand(meas, f_ref)
         t = np.asarray(meas.beta, dtype=float) * f
         return np.clip(t, -self.torque_limit_Nm, self.torque_limit_Nm)
+
+    def _compiled_step(self, meas: Measurements, f_ref: np.ndarray | None) -> np.ndarray:
+        a, b, c, d = self._abcd
+        ref = self._zero_ref if f_ref is None else np.asarray(f_ref, dtype=float)
+        if ref.shape != (4,):
+            raise ValueError(f"f_ref must have shape (4,), got {ref.shape}")
+        acc = self._acc
+        acc[0], acc[1], acc[2] = meas.heave_acc, meas.pitch_acc, meas.roll_acc
+        beta = np.asarray(meas.beta, dtype=float)
+        if beta.shape != (4,):
+            raise ValueError(f"meas.beta must be 4 positive values (m/rad), got {meas.beta!r}")
+        out = np.empty(4)
+        bad = _lti_kernel(self._x, a, b, c, d, self._sel, np.asarray(meas.rocker_torque, float),
+                          beta, np.asarray(meas.susp_defl, float), acc, ref,
+                          float(self.torque_limit_Nm), self._y, self._u, out)
+        if bad >= 0:
+            raise ValueError(f"meas.beta must be 4 positive values (m/rad), got {meas.beta!r}")
+        return out
 
     def step(self, meas: Measurements) -> np.ndarray:
         """Torque demands (N m), no force reference (PALS-H-inf / PALS-mu)."""

@@ -24,23 +24,25 @@ class RockerActuators:
     def __init__(self, params: ActuatorParams, dt: float):
         self.p = params
         self.alpha = 1.0 - math.exp(-2.0 * math.pi * params.torque_bandwidth_Hz * dt)
-        self.torque = [0.0] * 4
-        self.demand = [0.0] * 4
+        self.torque = np.zeros(4)
+        self.demand = np.zeros(4)
 
     battery_power_W = np.full(4, np.nan)
     """Not modelled by the lag (NaN): the 'pmsm' drive gives the battery power."""
     needs_rocker_rate = False
 
     def reset(self) -> None:
-        self.torque = [0.0] * 4
-        self.demand = [0.0] * 4
+        self.torque = np.zeros(4)
+        self.demand = np.zeros(4)
 
     def set_demand(self, demand) -> None:
         lim = self.p.peak_torque_Nm
-        self.demand = [min(lim, max(-lim, float(x))) for x in demand]
+        self.demand = np.minimum(lim, np.maximum(-lim, np.asarray(demand, dtype=float)))
 
-    def step(self) -> list[float]:
+    def step(self) -> np.ndarray:
         """Advance the lag by one physics step; return delivered torques (N m)."""
-        a = self.alpha
-        self.torque = [t + a * (r - t) for t, r in zip(self.torque, self.demand, strict=True)]
-        return self.torque
+        # in place, elementwise t + a (r - t): the same floating-point result as the
+        # scalar form, without a Python loop per physics step
+        t = self.torque
+        t += self.alpha * (self.demand - t)
+        return t

@@ -99,6 +99,7 @@ class Simulation:
         self.rocker_qadr = [int(m.joint(n).qposadr[0]) for n in names.ROCKER_JOINTS]
         self.wheel_dofadr = [int(m.joint(n).dofadr[0]) for n in names.WHEEL_JOINTS]
         self.rocker_act = [m.actuator(n).id for n in names.ROCKER_MOTORS]
+        self._rocker_act_idx = np.array(self.rocker_act, dtype=int)
         self._rocker_dof = np.array([int(m.joint(n).dofadr[0]) for n in names.ROCKER_JOINTS])
         self.steer_act = m.actuator(names.STEERING).id
         self.guard = DivergenceGuard(m, self.chassis, self.wheel_dofadr, self.cfg.max_velocity,
@@ -167,8 +168,7 @@ class Simulation:
             tq = self.actuators.step(d.qvel[self._rocker_dof])
         else:
             tq = self.actuators.step()
-        for i in range(4):
-            d.ctrl[self.rocker_act[i]] = tq[i]
+        d.ctrl[self._rocker_act_idx] = tq
         mujoco.mj_step2(m, d)
 
     # ------------------------------------------------------------- sensing
@@ -287,7 +287,7 @@ class Simulation:
                 raise ControllerOutputError(
                     f"controller {self.controller.name!r} returned {out!r} at "
                     f"t = {self.t:.4f} s: not 4 rocker torques (N m) ({e})") from e
-            if demand.shape != (4,) or not np.all(np.isfinite(demand)):
+            if demand.shape != (4,) or not np.isfinite(demand).all():
                 raise ControllerOutputError(
                     f"controller {self.controller.name!r} returned {demand!r} at "
                     f"t = {self.t:.4f} s: expected 4 finite rocker torques (N m)"
