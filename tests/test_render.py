@@ -147,3 +147,192 @@ def test_missing_egl_driver_cli_message(run_dir, tmp_path):
     assert "Traceback" not in p.stderr
     assert "MUJOCO_GL" in p.stderr and "libegl-mesa0" in p.stderr
     assert not (tmp_path / "x.mp4").exists()
+
+
+# ------------------------------------------------ issue 13: cameras, torque, side by side
+def _with_torque(run, torque_Nm, controller="torque"):
+    """A copy of ``run`` whose logged rocker torques are ``torque_Nm`` (4 values, N m)."""
+    sig = dict(run.signals)
+    sig["rocker_torque"] = np.broadcast_to(np.asarray(torque_Nm, float),
+                                           run["rocker_torque"].shape).copy()
+    meta = json.loads(json.dumps(run.meta))
+    meta["controller"] = controller
+    return type(run)(signals=sig, meta=meta)
+
+
+def test_camera_names_are_validated(run_dir, capsys):
+    assert set(render.CAMERAS) == {"default", "corner", "side", "chase"}
+    with pytest.raises(ValueError) as e:
+        render.camera_preset("drone")
+    assert all(n in str(e.value) for n in render.CAMERAS)
+    with pytest.raises(ValueError, match="allowed: default, corner, side, chase"):
+        render.render_run(run_dir, run_dir / "x.mp4", camera="drone")
+    from pals_mj.cli import main
+    from pals_mj.cli.render import CAMERA_NAMES
+
+    assert CAMERA_NAMES == tuple(render.CAMERAS)
+    assert main(["render", str(run_dir), "--camera", "drone", "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "'drone'" in err and "default, corner, side, chase" in err
+    assert not (run_dir / "video.mp4").exists()
+    # The corner preset mirrors to the other wheels; other presets have no corner.
+    assert render.camera_preset("corner", corner="RR").target == "RR"
+    with pytest.raises(ValueError, match="corner"):
+        render.camera_preset("side", corner="RL")
+
+
+def test_translucent_body_in_render_model_only(run_dir):
+    run = load_run(run_dir)
+    sc = Scenario(**run.meta["scenario"])
+    phys = load_model(sc.vehicle(), sc.heightfield())
+    rgba0, matid0 = phys.geom_rgba.copy(), phys.geom_matid.copy()
+    spec = render.CAMERAS["corner"]
+    rm = render.render_model(phys, spec)
+    gid = {n: mujoco.mj_name2id(phys, mujoco.mjtObj.mjOBJ_GEOM, n)
+           for n in ("body_shell", "cabin", "FL_tire", "FL_rim", "FL_lca", "FL_rocker")}
+    paint = phys.mat_rgba[phys.geom_matid[gid["body_shell"]]]
+    # The render copy: chassis geoms at the preset's alpha, in the paint's colour.
+    np.testing.assert_allclose(rm.geom_rgba[gid["body_shell"]], [*paint[:3], 0.2], atol=1e-7)
+    np.testing.assert_allclose(rm.geom_rgba[gid["cabin"]], [0.2, 0.4, 0.7, 0.2], atol=1e-7)
+    assert rm.geom_rgba[gid["FL_tire"], 3] == pytest.approx(0.55)
+    assert rm.geom_rgba[gid["FL_rim"], 3] == pytest.approx(0.55)
+    for g in ("FL_lca", "FL_rocker"):  # the linkage stays opaque
+        assert rm.geom_rgba[gid[g], 3] == 1.0
+    # The physics model is untouched: the shell takes its (opaque) material, cabin 0.6.
+    np.testing.assert_array_equal(phys.geom_rgba, rgba0)
+    np.testing.assert_array_equal(phys.geom_matid, matid0)
+    assert paint[3] == 1.0 and phys.geom_rgba[gid["cabin"], 3] == pytest.approx(0.6)
+    # render_run renders with such a copy; the default camera keeps the body opaque.
+    src = render.FrameSource(run, width=W, height=H, camera="corner")
+    assert src.models[0].geom_rgba[gid["body_shell"], 3] == pytest.approx(0.2)
+    assert render.render_model(phys).geom_rgba[gid["cabin"], 3] == pytest.approx(0.6)
+    side = render.render_model(phys, "side")
+    assert (side.vis.global_.orthographic, side.vis.global_.fovy) == (1, 3.0)
+    assert phys.vis.global_.orthographic == 0 and phys.vis.global_.fovy == 45.0
+
+
+@pytest.mark.parametrize("corner", ["FL", "RR"])
+def test_corner_camera_follows_its_wheel(run_dir, corner):
+    run = load_run(run_dir)
+    m = render.scene_model(run)
+    spec = render.camera_preset("corner", corner=corner)
+    rp = render.PoseReplay(m, run.signals)
+    rig = render.CameraRig(m, spec)
+    site = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, f"{corner}_wheel_center")
+    off = np.array(spec.lookat_offset_m)
+    dist, eye_ahead = [], []
+    for i in range(0, len(rp.t), 5):
+        d = rp.set_index(i)
+        cam = rig.update(d)
+        w = d.site_xpos[site]
+        dist.append(np.linalg.norm(cam.lookat - w))
+        # x-y: the wheel centre plus the offset (turned by the yaw, ~0 here), exactly.
+        assert np.hypot(*(cam.lookat[:2] - w[:2])) == pytest.approx(np.hypot(*off[:2]), abs=1e-9)
+        el, az = np.radians(cam.elevation), np.radians(cam.azimuth)
+        fwd = np.array([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])
+        eye_ahead.append((cam.lookat - cam.distance * fwd)[0] - w[0])
+    # Within 30 cm of the wheel centre all run (offset 0.16 m inboard, plus wheel travel
+    # over the 5 cm bump, since the look-at height is held), and the offset is inboard.
+    assert max(dist) < 0.30, max(dist)
+    assert min(dist) == pytest.approx(np.linalg.norm(off), abs=0.02)
+    y_side = 1.0 if corner[1] == "L" else -1.0
+    assert y_side * off[1] < 0
+    # The camera sits ahead of a front wheel, behind a rear one (mirrored preset).
+    x_side = 1.0 if corner[0] == "F" else -1.0
+    assert min(x_side * np.array(eye_ahead)) > 1.0
+
+
+def test_torque_marker_geometry(run_dir):
+    run = load_run(run_dir)
+    m = render.scene_model(run)
+    peak = 273.0
+    torques = np.array([0.0, 68.25, -136.5, 400.0])  # 0, 1/4, -1/2 and beyond the peak
+    mk = render.TorqueMarkers(m, _with_torque(run, torques).signals)
+    np.testing.assert_allclose(mk.peak, peak)
+    np.testing.assert_allclose(mk.torques(0.4567), torques)
+    rp = render.PoseReplay(m, run.signals)
+    d = rp.set(0.5)
+    scn = mujoco.MjvScene(m, maxgeom=2000)
+    mujoco.mjv_updateScene(m, d, mujoco.MjvOption(), None, mujoco.MjvCamera(),
+                           mujoco.mjtCatBit.mjCAT_ALL, scn)
+    n0 = scn.ngeom
+    assert mk.add(scn, d, 0.5) == 6  # no marker at zero torque; arrow + disc for the others
+    geoms = [scn.geoms[i] for i in range(n0, scn.ngeom)]
+    for k, c in enumerate((1, 2, 3)):
+        arrow, disc = geoms[2 * k], geoms[2 * k + 1]
+        u = min(abs(torques[c]) / peak, 1.0)
+        assert u == [0.25, 0.5, 1.0][k]
+        j = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, f"{render.CORNERS[c]}_rocker")
+        assert arrow.type == mujoco.mjtGeom.mjGEOM_ARROW
+        np.testing.assert_allclose(arrow.size, [0.018, 0.018, 0.5 * u], rtol=1e-6)
+        assert render.torque_arrow_length(torques[c], peak) == pytest.approx(0.5 * u)
+        np.testing.assert_allclose(arrow.pos, d.xanchor[j], atol=1e-6)
+        # Along the hinge axis, signed as the torque (right-hand rule).
+        z = arrow.mat.reshape(3, 3)[:, 2]
+        assert float(z @ d.xaxis[j]) == pytest.approx(np.sign(torques[c]), abs=1e-6)
+        assert disc.type == mujoco.mjtGeom.mjGEOM_CYLINDER
+        np.testing.assert_allclose(disc.size[:2], [0.15 * u, 0.15 * u], rtol=1e-6)
+        np.testing.assert_allclose(disc.pos, d.xanchor[j], atol=1e-6)
+        np.testing.assert_allclose(arrow.rgba, [1.0, 0.9 * (1 - u), 0.0, 1.0], atol=1e-6)
+        assert disc.rgba[3] == pytest.approx(render.TorqueMarkers.DISC_ALPHA)
+
+
+def test_torque_marker_drawn_in_frames(run_dir):
+    run = load_run(run_dir)  # passive: logged torque 0 -> nothing drawn
+    assert np.abs(run["rocker_torque"]).max() == 0.0
+    kw = dict(width=W, height=H, camera="corner")
+    on, off = (render.render_frames(run, [0.5], torque_marker=f, **kw)[0] for f in (True, False))
+    np.testing.assert_array_equal(on, off)
+    loaded = render.render_frames(_with_torque(run, [200.0] * 4, "passive"), [0.5], **kw)[0]
+    changed = np.any(loaded != off, axis=2)
+    assert changed.mean() > 0.01  # the front-left disc and arrow cover >1 % of the pane
+    red = (loaded[..., 0] > 150) & (loaded[..., 1] < 120) & (loaded[..., 2] < 60)
+    assert (red & changed).sum() > 20
+
+
+def test_side_by_side_left_pane_is_the_single_render(run_dir):
+    run = load_run(run_dir)
+    other = _with_torque(run, [250.0] * 4, "other")
+    times = [0.3, 0.75]
+    kw = dict(width=W, height=H, camera="side")
+    both = render.render_frames(run, times, side_by_side_with=other, **kw)
+    single = render.render_frames(run, times, **kw)
+    assert both.shape == (2, H, 2 * W, 3) and single.shape == (2, H, W, 3)
+    np.testing.assert_array_equal(both[:, :, :W], single)  # pixel-exact
+    assert np.any(both[:, TEXT_ROWS:H - TEXT_ROWS, W:] != single[:, TEXT_ROWS:H - TEXT_ROWS])
+
+
+def test_side_by_side_common_span_and_same_road(run_dir):
+    run = load_run(run_dir)
+    short = load_run(run_dir)
+    keep, keep_pose = short["t"] <= 0.6 + 1e-9, short["t_pose"] <= 0.6 + 1e-9
+    for k, v in short.signals.items():
+        if k in ("qpos", "t_pose"):
+            short.signals[k] = v[keep_pose]
+        else:
+            short.signals[k] = v[keep]
+    src = render.FrameSource(run, side_by_side_with=short, width=W, height=H, fps=10.0)
+    np.testing.assert_allclose(src.times, np.arange(7) / 10.0, atol=1e-12)  # 0 ... 0.6 s
+    other = load_run(run_dir)
+    other.meta["scenario"]["bump_height_m"] = 0.08
+    other.meta["scenario"]["speed_kmh"] = 30.0
+    with pytest.raises(ValueError, match=r"speed_kmh: 20.0 vs 30.0; bump_height_m: 0.05 vs 0.08"):
+        render.FrameSource(run, side_by_side_with=other, width=W, height=H)
+    render.FrameSource(run, side_by_side_with=other, width=W, height=H, same_road=False)
+    # Payload and controller may differ: that is the comparison.
+    heavy = load_run(run_dir)
+    heavy.meta["scenario"]["sprung_mass_kg"] = 3000.0
+    heavy.meta["scenario"]["controller"] = "pid"
+    render.check_same_road(run, heavy)
+
+
+def test_cli_two_runs_side_by_side(run_dir, tmp_path):
+    from pals_mj.cli import main
+
+    out = tmp_path / "cmp.mp4"
+    rc = main(["render", str(run_dir), str(run_dir), "-o", str(out), "--camera", "chase",
+               "--width", str(W), "--height", str(H), "--fps", "5", "--t-end", "0.4",
+               "--quiet"])
+    assert rc == 0
+    probe = _ffprobe(out)
+    assert (int(probe["nb_read_frames"]), probe["width"], probe["height"]) == (3, 2 * W, H)
