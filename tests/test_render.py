@@ -207,7 +207,8 @@ def test_translucent_body_in_render_model_only(run_dir):
     assert src.models[0].geom_rgba[gid["body_shell"], 3] == pytest.approx(0.2)
     assert render.render_model(phys).geom_rgba[gid["cabin"], 3] == pytest.approx(0.6)
     side = render.render_model(phys, "side")
-    assert (side.vis.global_.orthographic, side.vis.global_.fovy) == (1, 3.0)
+    assert side.vis.global_.orthographic == 1
+    assert side.vis.global_.fovy == pytest.approx(3.4)
     assert phys.vis.global_.orthographic == 0 and phys.vis.global_.fovy == 45.0
 
 
@@ -336,3 +337,24 @@ def test_cli_two_runs_side_by_side(run_dir, tmp_path):
     assert rc == 0
     probe = _ffprobe(out)
     assert (int(probe["nb_read_frames"]), probe["width"], probe["height"]) == (3, 2 * W, H)
+
+
+def test_follow_yaw_turns_the_view_with_the_car(run_dir):
+    """A yawed chassis turns the chase/corner azimuth and the look-at offset with it."""
+    run = load_run(run_dir)
+    m = render.scene_model(run)
+    d = mujoco.MjData(m)
+    d.qpos[:] = run["qpos"][0]
+    psi = np.radians(30.0)
+    d.qpos[3:7] = [np.cos(psi / 2), 0.0, 0.0, np.sin(psi / 2)]  # free joint: yaw about z
+    mujoco.mj_kinematics(m, d)
+    for name in ("chase", "corner", "default"):
+        spec = render.CAMERAS[name]
+        rig = render.CameraRig(m, spec)
+        cam = rig.update(d)
+        turn = 30.0 if spec.follow_yaw else 0.0
+        assert cam.azimuth == pytest.approx(spec.azimuth_deg + turn)
+        ox, oy, _ = spec.lookat_offset_m
+        c, s = np.cos(np.radians(turn)), np.sin(np.radians(turn))
+        np.testing.assert_allclose(cam.lookat[:2] - rig.target_pos(d)[:2],
+                                   [c * ox - s * oy, s * ox + c * oy], atol=1e-9)

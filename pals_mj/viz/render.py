@@ -195,11 +195,12 @@ CAMERAS: dict[str, CameraSpec] = {
     "corner": CameraSpec(name="corner", target="FL", distance_m=1.6, azimuth_deg=145.0,
                          elevation_deg=-25.0, lookat_offset_m=(0.05, -0.15, 0.05),
                          follow_yaw=True, body_alpha=0.2, wheel_alpha=0.55),
-    # Along the axle line from the car's left, low, orthographic (3 m tall view): both
-    # corners of the left side at one scale, body and wheels translucent.
+    # Along the axle line from the car's left, low, orthographic (a 3.4 m tall view,
+    # 4.5 m wide at 4:3: the wheelbase and both tires at one scale); body and wheels
+    # translucent.
     "side": CameraSpec(name="side", distance_m=8.0, azimuth_deg=-90.0, elevation_deg=-3.0,
-                       lookat_offset_m=(0.0, 0.0, 0.3), follow_yaw=True, orthographic=True,
-                       fovy=3.0, body_alpha=0.3, wheel_alpha=0.4),
+                       lookat_offset_m=(0.0, 0.0, 0.1), follow_yaw=True, orthographic=True,
+                       fovy=3.4, body_alpha=0.3, wheel_alpha=0.4),
     # Behind, a little to the left and above; turns with the car.
     "chase": CameraSpec(name="chase", distance_m=8.0, azimuth_deg=-15.0, elevation_deg=-22.0,
                         lookat_offset_m=(0.0, 0.0, -0.1), follow_yaw=True),
