@@ -358,3 +358,23 @@ def test_follow_yaw_turns_the_view_with_the_car(run_dir):
         c, s = np.cos(np.radians(turn)), np.sin(np.radians(turn))
         np.testing.assert_allclose(cam.lookat[:2] - rig.target_pos(d)[:2],
                                    [c * ox - s * oy, s * ox + c * oy], atol=1e-9)
+
+
+def test_side_camera_is_orthographic_at_its_scale(run_dir):
+    """Side preset: the view is fovy = 3.4 m tall whatever the distance (parallel projection)."""
+    spec = dataclasses.replace(render.CAMERAS["side"], body_alpha=1.0, wheel_alpha=1.0)
+    heights = []
+    for dist in (6.0, 12.0):
+        f = render.render_frames(run_dir, [0.2], width=W, height=H, torque_marker=False,
+                                 camera=dataclasses.replace(spec, distance_m=dist))[0]
+        rows = np.flatnonzero(np.any(_paint(f), axis=1))
+        heights.append(rows.max() - rows.min() + 1)
+    # Painted height: body shell bottom (0.95 - 0.175 m) to cabin top (1.35 + 0.22 m).
+    expected_px = (1.57 - 0.775) * H / 3.4
+    assert heights[0] == heights[1]  # no perspective: the distance does not change the size
+    assert abs(heights[0] - expected_px) <= 1.5, (heights, expected_px)
+
+
+def _paint(img: np.ndarray) -> np.ndarray:
+    f = img.astype(float)
+    return (f[..., 2] > 60) & (f[..., 2] > 1.6 * f[..., 0]) & (f[..., 2] > 1.15 * f[..., 1])

@@ -386,7 +386,10 @@ class TorqueMarkers:
                 for a in names.ROCKER_MOTORS]
         if min(self.joints) < 0 or min(acts) < 0:
             raise ValueError("the model has no rocker joints/motors to draw torques on")
-        self.peak = np.array([float(np.max(np.abs(model.actuator_forcerange[a]))) or 273.0
+        from pals_mj.vehicle.params import ActuatorParams
+
+        default_peak = ActuatorParams().peak_torque_Nm  # where the motor has no forcerange
+        self.peak = np.array([float(np.max(np.abs(model.actuator_forcerange[a]))) or default_peak
                               for a in acts])
         self.t = np.asarray(signals["t"], dtype=float)
         self.torque = np.asarray(signals["rocker_torque"], dtype=float).reshape(len(self.t), -1)
