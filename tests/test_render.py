@@ -177,8 +177,14 @@ def test_camera_names_are_validated(run_dir, capsys):
     assert not (run_dir / "video.mp4").exists()
     # The corner preset mirrors to the other wheels; other presets have no corner.
     assert render.camera_preset("corner", corner="RR").target == "RR"
-    with pytest.raises(ValueError, match="corner"):
-        render.camera_preset("side", corner="RL")
+    assert render.camera_preset("corner", corner="FL") == render.CAMERAS["corner"]
+    np.testing.assert_allclose([render.camera_preset("corner", corner=c).azimuth_deg
+                                for c in render.CORNERS], [145.0, -145.0, 35.0, -35.0])
+    with pytest.raises(ValueError, match="allowed: FL, FR, RL, RR"):
+        render.camera_preset("corner", corner="XX")
+    for name, c in (("side", "RL"), ("chase", "FL")):
+        with pytest.raises(ValueError, match="applies to camera 'corner' only"):
+            render.camera_preset(name, corner=c)
 
 
 def test_translucent_body_in_render_model_only(run_dir):
@@ -272,7 +278,7 @@ def test_torque_marker_geometry(run_dir):
         z = arrow.mat.reshape(3, 3)[:, 2]
         assert float(z @ d.xaxis[j]) == pytest.approx(np.sign(torques[c]), abs=1e-6)
         assert disc.type == mujoco.mjtGeom.mjGEOM_CYLINDER
-        np.testing.assert_allclose(disc.size[:2], [0.15 * u, 0.15 * u], rtol=1e-6)
+        np.testing.assert_allclose(disc.size, [0.15 * u, 0.15 * u, 0.004], rtol=1e-6)
         np.testing.assert_allclose(disc.pos, d.xanchor[j], atol=1e-6)
         np.testing.assert_allclose(arrow.rgba, [1.0, 0.9 * (1 - u), 0.0, 1.0], atol=1e-6)
         assert disc.rgba[3] == pytest.approx(render.TorqueMarkers.DISC_ALPHA)
@@ -337,6 +343,24 @@ def test_cli_two_runs_side_by_side(run_dir, tmp_path):
     assert rc == 0
     probe = _ffprobe(out)
     assert (int(probe["nb_read_frames"]), probe["width"], probe["height"]) == (3, 2 * W, H)
+
+
+def test_cli_refuses_two_roads(run_dir, tmp_path, capsys):
+    import shutil
+
+    from pals_mj.cli import main
+
+    other = tmp_path / "other"
+    shutil.copytree(run_dir, other)
+    meta = json.loads((other / "run.json").read_text())
+    meta["scenario"]["bump_start_m"] = 6.0
+    (other / "run.json").write_text(json.dumps(meta))
+    out = tmp_path / "cmp.mp4"
+    args = ["render", str(run_dir), "--compare", str(other), "-o", str(out), "--width", str(W),
+            "--height", str(H), "--fps", "5", "--t-end", "0.2", "--quiet"]
+    assert main(args) == 2
+    assert "bump_start_m: 4.8 vs 6.0" in capsys.readouterr().err and not out.exists()
+    assert main(args + ["--any-road"]) == 0 and out.exists()
 
 
 def test_follow_yaw_turns_the_view_with_the_car(run_dir):

@@ -220,12 +220,13 @@ def camera_preset(name: str, *, corner: str | None = None) -> CameraSpec:
         spec = CAMERAS[name]
     except KeyError:
         raise ValueError(f"camera = {name!r}; allowed: {', '.join(CAMERAS)}") from None
-    if corner is not None and corner != "FL":
+    if corner is not None:
         if name != "corner":
             raise ValueError(f"corner = {corner!r} applies to camera 'corner' only, not {name!r}")
         if corner not in CORNERS:
             raise ValueError(f"corner = {corner!r}; allowed: {', '.join(CORNERS)}")
-        spec = _mirror_corner(spec, corner)
+        if corner != "FL":
+            spec = _mirror_corner(spec, corner)
     return spec
 
 
