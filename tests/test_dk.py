@@ -16,6 +16,7 @@ from pals_mj.controllers.synthesis.dk import (
     blocks_from_structure,
     dk_iteration,
     fit_dscale,
+    fit_dscales_minimax,
     reduce_controller,
     scale_plant,
 )
@@ -142,3 +143,59 @@ def _dk_beats_hinf(Pu, st, Pn, stn):
     if info["method"] != "matchdc":
         np.testing.assert_array_equal(np.asarray(Kr.D), np.asarray(res.K.D))
         assert info["mu_reduced_inf"] == pytest.approx(info["mu_full_inf"], rel=1e-9)
+
+
+def _notch(om):
+    """A known D scale with a lightly damped notch (wheel-hop-like, 75 rad/s) and a lag."""
+    s = 1j * om
+    return 2.0 * (s + 0.3) / (s + 30.0) * (s**2 + 2 * 0.08 * 75.0 * s + 75.0**2) / (
+        s**2 + 2 * 0.6 * 80.0 * s + 80.0**2
+    )
+
+
+def test_minimax_fit_recovers_a_notched_dscale():
+    # H = [[0, 1/W], [W, 0]] with two scalar blocks (the second scale fixed):
+    # sigma(D H D^-1) = max(d/|W|, |W|/d), so the optimal scale is d = |W| and
+    # mu = 1 at every frequency: only an exact |W| keeps the fitted bound at 1.
+    om = default_omega(120, 1e-3, 1e4)
+    W = _notch(om)
+    H = np.zeros((om.size, 2, 2), dtype=complex)
+    H[:, 0, 1] = 1.0 / W
+    H[:, 1, 0] = W
+    blocks = [Block.complex(), Block.complex()]
+    mu = mu_analysis(H, blocks, om, method="complex", lower=False)
+    np.testing.assert_allclose(mu.upper, 1.0, rtol=1e-6)
+    np.testing.assert_allclose(np.exp(mu.logd[:, 0]), np.abs(W), rtol=1e-4)
+    fits, peak, _th = fit_dscales_minimax(om, H, blocks, mu.logd, mu.upper, n_real=1, n_quad=1)
+    f = fits[0]
+    assert fits[1] is None and f.order == 3
+    assert peak <= 1.0 + 1e-3
+    np.testing.assert_allclose(f.magnitude(om), np.abs(W), rtol=2e-3)
+    # Real poles and zeros cannot follow the notch: the least-squares fits of
+    # order 1..3 leave the scaled bound far above mu.
+    for order in (1, 2, 3):
+        fr = fit_dscale(om, np.exp(mu.logd[:, 0]), order, (mu.upper / mu.peak) ** 2)
+        d = fr.magnitude(om)
+        assert np.max(np.maximum(d / np.abs(W), np.abs(W) / d)) > 1.05
+    # The realization (second-order section, complex pair) and its inverse are exact.
+    w_ss, wi_ss = f.ss(), f.ss(inverse=True)
+    assert np.all(np.linalg.eigvals(w_ss.A).real < 0)
+    assert np.all(np.linalg.eigvals(wi_ss.A).real < 0)
+    np.testing.assert_allclose(frequency_response(w_ss, om)[:, 0, 0], f.response(om), rtol=1e-9)
+    prod = frequency_response(w_ss, om)[:, 0, 0] * frequency_response(wi_ss, om)[:, 0, 0]
+    np.testing.assert_allclose(prod, 1.0, rtol=1e-9)
+
+
+def test_scale_plant_balance_keeps_the_transfer_function():
+    P = ct.rss(6, 4, 4)
+    blocks = [Block.complex(), Block.complex(), Block.full(1, 1)]
+    om = default_omega(40, 1e-2, 1e3)
+    f = fit_dscales_minimax(
+        om, np.ones((om.size, 3, 3)) + 0j, blocks, np.zeros((om.size, 3)), np.ones(om.size),
+        n_real=1, n_quad=1, start=[np.log([5.0, 0.5, 50.0, 60.0, 0.1, 70.0, 0.7])] * 2,
+        maxiter=1,
+    )[0]
+    a = scale_plant(P, blocks, f, 1, 1)
+    b = scale_plant(P, blocks, f, 1, 1, balance=True)
+    np.testing.assert_allclose(frequency_response(b, om), frequency_response(a, om), rtol=1e-6,
+                               atol=1e-12)

@@ -99,13 +99,17 @@ def blocks_from_structure(structure: object) -> list[Block]:
 
 @dataclass(frozen=True)
 class DFit:
-    """A stable, minimum-phase, biproper fit ``W(s) = gain ∏ (s+z_i)/(s+p_i)``."""
+    """A stable, minimum-phase, biproper fit ``W(s) = gain ∏ (s+z_i)/(s+p_i)``.
+
+    Zeros and poles are real, or complex in conjugate pairs (the minimax fit's
+    second-order sections), all with ``Re > 0`` (the roots sit at ``s = -z_i``).
+    """
 
     gain: float
     zeros: np.ndarray
-    """Zero locations ``z_i > 0`` (the zeros sit at ``s = -z_i``), rad/s."""
+    """Zero locations ``z_i`` (``Re z_i > 0``; the zeros sit at ``s = -z_i``), rad/s."""
     poles: np.ndarray
-    """Pole locations ``p_i > 0`` (poles at ``s = -p_i``), rad/s."""
+    """Pole locations ``p_i`` (``Re p_i > 0``; poles at ``s = -p_i``), rad/s."""
 
     @property
     def order(self) -> int:
@@ -114,6 +118,8 @@ class DFit:
 
     def magnitude(self, omega: np.ndarray) -> np.ndarray:
         """``|W(jω)|``."""
+        if np.iscomplexobj(self.zeros) or np.iscomplexobj(self.poles):
+            return np.abs(self.response(omega))
         w2 = np.asarray(omega, dtype=float)[:, None] ** 2
         return self.gain * np.prod(np.sqrt((w2 + self.zeros**2) / (w2 + self.poles**2)), axis=1)
 
@@ -123,7 +129,13 @@ class DFit:
         return self.gain * np.prod((s + self.zeros) / (s + self.poles), axis=1)
 
     def ss(self, inverse: bool = False) -> ct.StateSpace:
-        """State-space realization of ``W`` (or its exact inverse ``W⁻¹``)."""
+        """State-space realization of ``W`` (or its exact inverse ``W⁻¹``).
+
+        A series of biproper first-order sections ``(s + z)/(s + p)`` (real
+        roots) and second-order sections ``(s² + a₁s + a₀)/(s² + b₁s + b₀)``
+        (a conjugate pair, or two real roots, on either side), each realized
+        as ``1 + (num − den)/den`` in companion form.
+        """
         zs, ps, g = (
             (self.poles, self.zeros, 1.0 / self.gain)
             if inverse
@@ -134,10 +146,58 @@ class DFit:
             )
         )
         sys = ct.ss([], [], [], [[g]])
-        for z, p in zip(zs, ps, strict=True):
-            # (s + z)/(s + p) = 1 + (z - p)/(s + p)
-            sys = ct.series(sys, ct.ss([[-p]], [[1.0]], [[z - p]], [[1.0]]))
+        for num, den in _pair_sections(zs, ps):
+            if len(den) == 2:
+                z, p = num[1], den[1]
+                # (s + z)/(s + p) = 1 + (z - p)/(s + p)
+                sec = ct.ss([[-p]], [[1.0]], [[z - p]], [[1.0]])
+            else:
+                a = np.array([[0.0, 1.0], [-den[2], -den[1]]])
+                sec = ct.ss(a, [[0.0], [1.0]], [[num[2] - den[2], num[1] - den[1]]], [[1.0]])
+            sys = ct.series(sys, sec)
         return sys
+
+
+def _factors(roots: np.ndarray) -> tuple[list[np.ndarray], list[float]]:
+    """Monic real quadratics (conjugate pairs) and real roots of ``∏ (s + r)``."""
+    roots = np.asarray(roots)
+    quad, lin = [], []
+    cplx = [r for r in roots if abs(complex(r).imag) > 0]
+    for r in roots:
+        if abs(complex(r).imag) == 0:
+            lin.append(float(np.real(r)))
+    cplx = sorted(cplx, key=lambda r: (round(r.real, 12), abs(r.imag)))
+    used = [False] * len(cplx)
+    for i, r in enumerate(cplx):
+        if used[i]:
+            continue
+        j = next(
+            (j for j in range(i + 1, len(cplx)) if not used[j] and np.isclose(cplx[j], np.conj(r))),
+            None,
+        )
+        if j is None:
+            raise ValueError("complex zeros and poles must come in conjugate pairs")
+        used[i] = used[j] = True
+        quad.append(np.array([1.0, 2.0 * r.real, abs(r) ** 2]))
+    return quad, lin
+
+
+def _pair_sections(zs: np.ndarray, ps: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Numerator/denominator polynomial pairs of equal degree (1 or 2), in s."""
+    qz, lz = _factors(zs)
+    qp, lp = _factors(ps)
+    # Match quadratics with quadratics, building them from two real roots when short.
+    while len(qz) < len(qp):
+        a, b = lz.pop(), lz.pop()
+        qz.append(np.array([1.0, a + b, a * b]))
+    while len(qp) < len(qz):
+        a, b = lp.pop(), lp.pop()
+        qp.append(np.array([1.0, a + b, a * b]))
+    out = [(n, d) for n, d in zip(qz, qp, strict=True)]
+    out += [
+        (np.array([1.0, z]), np.array([1.0, p])) for z, p in zip(lz, lp, strict=True)
+    ]
+    return out
 
 
 def _fit_residual(theta, lw, logd, wt, n):
@@ -246,6 +306,196 @@ def fit_dscale(
     return cand
 
 
+def _sections_logmag(th: np.ndarray, n_real: int, n_quad: int, w2: np.ndarray):
+    """``log|W(jω)|`` of the minimax parametrization and its Jacobian in ``th``.
+
+    ``th = [log c, (log z, log p) × n_real, (log ω_z, log ζ_z, log ω_p, log ζ_p) × n_quad]``:
+    first-order sections ``(s + z)/(s + p)`` and second-order sections
+    ``(s² + 2ζ_z ω_z s + ω_z²)/(s² + 2ζ_p ω_p s + ω_p²)``; every parameter is
+    the log of a positive number, so every ``th`` is stable and minimum phase.
+    """
+    logm = np.full(w2.size, th[0])
+    cols = [np.ones(w2.size)]
+    i = 1
+    for _ in range(n_real):
+        z2, p2 = np.exp(2 * th[i]), np.exp(2 * th[i + 1])
+        i += 2
+        logm += 0.5 * (np.log(w2 + z2) - np.log(w2 + p2))
+        cols += [z2 / (w2 + z2), -p2 / (w2 + p2)]
+    for _ in range(n_quad):
+        for sgn in (1.0, -1.0):
+            a, zt2 = np.exp(2 * th[i]), np.exp(2 * th[i + 1])
+            i += 2
+            q = (a - w2) ** 2 + 4.0 * zt2 * a * w2
+            logm += sgn * 0.5 * np.log(q)
+            cols += [sgn * a * (2.0 * (a - w2) + 4.0 * zt2 * w2) / q, sgn * 4.0 * zt2 * a * w2 / q]
+    return logm, np.column_stack(cols)
+
+
+def _sections_fit(th: np.ndarray, n_real: int, n_quad: int) -> DFit:
+    zs: list[complex] = []
+    ps: list[complex] = []
+    i = 1
+    for _ in range(n_real):
+        zs.append(np.exp(th[i]))
+        ps.append(np.exp(th[i + 1]))
+        i += 2
+    for _ in range(n_quad):
+        for out in (zs, ps):
+            wn, zt = np.exp(th[i]), np.exp(th[i + 1])
+            i += 2
+            disc = np.sqrt(complex(zt * zt - 1.0))
+            if disc.imag == 0.0:
+                out += [wn * (zt - disc.real), wn * (zt + disc.real)]
+            else:
+                out += [complex(wn * zt, wn * disc.imag), complex(wn * zt, -wn * disc.imag)]
+    cplx = any(isinstance(v, complex) for v in zs + ps)
+    dt = complex if cplx else float
+    return DFit(gain=float(np.exp(th[0])), zeros=np.asarray(zs, dtype=dt),
+                poles=np.asarray(ps, dtype=dt))
+
+
+def _scaled_sigma(H: np.ndarray, lay, logm: np.ndarray) -> np.ndarray:
+    dl = np.exp(logm @ lay.er)
+    dr = np.exp(logm @ lay.ec)
+    return np.linalg.norm(dl[:, :, None] * H / dr[:, None, :], 2, axis=(1, 2))
+
+
+def fit_dscales_minimax(
+    omega: np.ndarray,
+    H: np.ndarray,
+    blocks: Sequence[Block],
+    logd: np.ndarray,
+    mu_upper: np.ndarray,
+    *,
+    n_real: int = 1,
+    n_quad: int = 1,
+    corner_range: tuple[float, float] = (1e-5, 1e4),
+    damping_range: tuple[float, float] = (0.05, 50.0),
+    start: Sequence[np.ndarray] | None = None,
+    betas: Sequence[float] = (30.0, 300.0),
+    maxiter: int = 600,
+) -> tuple[list[DFit | None], float, list[np.ndarray]]:
+    """Fit all D scales at once by minimizing the peak of the *fitted* scaled bound.
+
+    Instead of matching ``log d_k(ω)`` (a least-squares fit spends itself
+    where μ is far below its peak and misses it where the optimal scales
+    turn fast), the rational scales are chosen to minimize
+    ``max_ω σ̄(W_L(jω) N(jω) W_R(jω)⁻¹)`` over ``omega`` (a smooth maximum,
+    ``(1/β) log Σ exp(β log σ̄)``, β raised in ``betas``; L-BFGS-B with the
+    analytic gradient ``σ̄ (|u_i|² − |v_i|²)`` of each frequency chained with
+    the sections' Jacobian). This is the quantity the K-step inherits: its
+    γ is at most the scaled norm of the current loop. Each scale is
+    ``c ∏ (s+z)/(s+p) × ∏ (s² + 2ζ_z ω_z s + ω_z²)/(s² + 2ζ_p ω_p s + ω_p²)``
+    (``n_real`` first-order, ``n_quad`` second-order sections, order
+    ``n_real + 2 n_quad``): the second-order sections can follow the sharp
+    dip the optimal scales make at a lightly damped mode (the default set's
+    wheel hop, ~75 rad/s), which real poles and zeros cannot.
+
+    Parameters
+    ----------
+    omega : numpy.ndarray
+        Frequencies of the minimax (include points past the μ grid, up to a
+        proxy for ω → ∞: the scaled plant is seen there too).
+    H : numpy.ndarray
+        ``N(jω)``, ``(len(omega), rows, cols)``.
+    blocks : sequence of Block
+    logd, mu_upper : numpy.ndarray
+        Optimal log D scales and μ upper bound on ``omega`` (the start: a
+        weighted least-squares fit of order ``n_real``, weight ``(μ/μ_peak)²⁰``).
+    n_real, n_quad : int
+        Sections per scale.
+    corner_range, damping_range :
+        Bounds on the corner frequencies (rad/s) and the dampings.
+    start : sequence of numpy.ndarray, optional
+        Parameter vectors (one per free scale) to start from instead.
+
+    Returns
+    -------
+    fits : list of DFit or None
+        One per D scale, ``None`` for the fixed one.
+    peak : float
+        Peak of the fitted scaled bound on ``omega``.
+    theta : list of numpy.ndarray
+        The parameters (a warm start for the next call).
+    """
+    lay = _layout(blocks)
+    free = [k for k in range(lay.n_scales) if k != lay.fixed]
+    omega = np.asarray(omega, dtype=float)
+    w2 = omega**2
+    npar = 1 + 2 * n_real + 4 * n_quad
+    lw = (np.log(corner_range[0]), np.log(corner_range[1]))
+    lz = (np.log(damping_range[0]), np.log(damping_range[1]))
+    one = [(-700.0, 700.0)] + [lw] * (2 * n_real) + [lw, lz, lw, lz] * n_quad
+    bounds = one * len(free)
+    if start is None:
+        mu_pk = float(np.max(mu_upper))
+        wt = (mu_upper / mu_pk) ** 20
+        start = []
+        fits0 = []
+        for k in free:
+            f = fit_dscale(omega, np.exp(logd[:, k]), n_real, wt)
+            fits0.append(f)
+        logm0 = np.zeros((omega.size, lay.n_scales))
+        for j, k in enumerate(free):
+            logm0[:, k] = np.log(fits0[j].magnitude(omega))
+        # Second-order sections start as shallow notches where the least-squares
+        # fit's scaled bound peaks (within the corner range), one decade apart.
+        fitted = _scaled_sigma(H, lay, logm0)
+        inside = (omega >= corner_range[0]) & (omega <= corner_range[1])
+        order = [i for i in np.argsort(fitted)[::-1] if inside[i]]
+        centers: list[float] = []
+        for i in order:
+            if all(abs(np.log(omega[i] / c)) > 1.0 for c in centers):
+                centers.append(float(omega[i]))
+            if len(centers) == n_quad:
+                break
+        for f in fits0:
+            th = [np.log(f.gain)]
+            for z, p in zip(f.zeros, f.poles, strict=True):
+                th += [np.log(z), np.log(p)]
+            for c in centers:
+                th += [np.log(c), np.log(0.1), np.log(c), np.log(0.5)]
+            start.append(np.asarray(th, dtype=float))
+    th0 = np.concatenate([np.asarray(t, dtype=float) for t in start])
+    lo = np.array([b[0] for b in bounds])
+    hi = np.array([b[1] for b in bounds])
+    th0 = np.clip(th0, lo + 1e-9, hi - 1e-9)
+
+    def fg(th: np.ndarray, beta: float) -> tuple[float, np.ndarray]:
+        logm = np.zeros((omega.size, lay.n_scales))
+        jacs = []
+        for j, k in enumerate(free):
+            logm[:, k], jk = _sections_logmag(th[j * npar : (j + 1) * npar], n_real, n_quad, w2)
+            jacs.append(jk)
+        dl = np.exp(logm @ lay.er)
+        dr = np.exp(logm @ lay.ec)
+        U, sv, Vh = np.linalg.svd(dl[:, :, None] * H / dr[:, None, :])
+        ls = np.log(sv[:, 0])
+        gk = np.abs(U[:, :, 0]) ** 2 @ lay.er.T - np.abs(Vh[:, 0, :]) ** 2 @ lay.ec.T
+        m = float(ls.max())
+        e = np.exp(beta * (ls - m))
+        wsm = e / e.sum()
+        grad = np.concatenate([(wsm * gk[:, k]) @ jacs[j] for j, k in enumerate(free)])
+        return m + float(np.log(e.sum())) / beta, grad
+
+    th = th0
+    for beta in betas:
+        sol = scipy.optimize.minimize(
+            fg, th, args=(beta,), jac=True, method="L-BFGS-B",
+            bounds=list(zip(lo, hi, strict=True)), options={"maxiter": maxiter},
+        )
+        th = sol.x
+    thetas = [th[j * npar : (j + 1) * npar].copy() for j in range(len(free))]
+    fits: list[DFit | None] = [None] * lay.n_scales
+    logm = np.zeros((omega.size, lay.n_scales))
+    for j, k in enumerate(free):
+        fits[k] = _sections_fit(thetas[j], n_real, n_quad)
+        logm[:, k] = _sections_logmag(thetas[j], n_real, n_quad, w2)[0]
+    peak = float(np.max(_scaled_sigma(H, lay, logm)))
+    return fits, peak, thetas
+
+
 # ---------------------------------------------------------------------------
 # Scaled plant
 # ---------------------------------------------------------------------------
@@ -261,8 +511,20 @@ def scale_plant(
     fits: Sequence[DFit | None],
     nmeas: int,
     ncon: int,
+    balance: bool = False,
+    row_weight: DFit | None = None,
 ) -> ct.StateSpace:
     """``diag(D_L, I) P diag(D_R⁻¹, I)`` with the fitted D scales.
+
+    ``balance``: diagonal similarity of the realization (LAPACK ``gebal``
+    scaling, no permutation; the transfer function is unchanged). With the
+    minimax fits (corners from 1e-5 to 1e4 rad/s, gains of 1e3) SB10FD on the
+    unbalanced series realization returned controllers whose verified γ was
+    1.8–2.1 and whose sweep exceeded AB13DD's norm; balanced: γ = 1.27.
+
+    ``row_weight``: a scalar weight ``W_r`` on every row closing around Δ
+    (Δ and performance block): the plant of ``W_r · D N D⁻¹`` (see
+    ``dk_iteration(mixed_weight=True)``).
 
     Parameters
     ----------
@@ -299,10 +561,24 @@ def scale_plant(
             left[r] = w
         for c in np.flatnonzero(lay.ec[k]):
             right[c] = wi
+    if row_weight is not None:
+        wr = row_weight.ss()
+        left = [ct.series(x, wr) for x in left]
     DL = _diag_ss(left + [one] * nmeas)
     DR = _diag_ss(right + [one] * ncon)
     Pd = ct.series(DR, ct.ss(P.A, P.B, P.C, P.D), DL)
-    return ct.ss(Pd.A, Pd.B, Pd.C, Pd.D)
+    if not balance or Pd.nstates == 0:
+        return ct.ss(Pd.A, Pd.B, Pd.C, Pd.D)
+    import scipy.linalg as sla
+
+    a = np.asarray(Pd.A, dtype=float)
+    _, (sc, _perm) = sla.matrix_balance(a, permute=False, separate=True)
+    return ct.ss(
+        a * (1.0 / sc)[:, None] * sc[None, :],
+        np.asarray(Pd.B) / sc[:, None],
+        np.asarray(Pd.C) * sc[None, :],
+        np.asarray(Pd.D),
+    )
 
 
 # ---------------------------------------------------------------------------
@@ -350,6 +626,13 @@ class DKIterationRecord:
     """Orders of the D fits that scaled this K-step's plant (0 = constant)."""
     controller_order: int
     seconds: float
+    fit_bound: float = float("nan")
+    mu_mixed_peak: float = float("nan")
+    """Peak mixed (AB13MD) μ upper bound of this K-step's loop (``mixed_weight`` only)."""
+    mu_mixed_peak_rad_s: float = float("nan")
+    """Verified H∞ norm (AB13DD) of the D-scaled loop of the *previous* K-step
+    with the fits that scaled this one's plant: the γ this K-step could at
+    worst reach (``nan`` for the first step and for least-squares fits)."""
 
 
 @dataclass
@@ -367,6 +650,10 @@ class DKResult:
     omega: np.ndarray
     blocks: tuple[Block, ...]
     seconds: float
+    mu_mixed: MuResult | None = None
+    """Mixed μ of the best controller's loop (``mixed_weight=True`` only)."""
+    row_weight: DFit | None = None
+    """The scalar row weight of the best K-step's plant (``mixed_weight``)."""
     K_reduced: ct.StateSpace | None = None
     mu_reduced: MuResult | None = None
     reduction: dict = field(default_factory=dict)
@@ -405,6 +692,48 @@ def _choose_fits(
     return best
 
 
+def _minimax_fits(P, K, N, mu, blocks, nmeas, ncon, sections, theta):
+    """Minimax D fits for the loop ``N = F_l(P, K)``, checked on the state-space scaled loop."""
+    omega = mu.omega
+    lo, hi = np.log10(omega[0]), np.log10(omega[-1])
+    ext = np.concatenate(
+        [np.logspace(min(-6.0, lo - 1), lo, 8)[:-1], np.logspace(hi, max(6.0, hi + 1), 31)[1:]]
+    )
+    mu_ext = mu_analysis(N, blocks, ext, method="complex", lower=False)
+    om = np.concatenate([omega, ext, [1e9]])
+    order = np.argsort(om)
+    om = om[order]
+    logd = np.concatenate([mu.logd, mu_ext.logd, mu_ext.logd[-1:]])[order]
+    up = np.concatenate([mu.upper, mu_ext.upper, mu_ext.upper[-1:]])[order]
+    H = frequency_response(N, om)
+    n_real, n_quad = sections
+    best = None
+    start = theta
+    for _ in range(4):
+        fits, peak, th = fit_dscales_minimax(
+            om, H, blocks, logd, up, n_real=n_real, n_quad=n_quad, start=start
+        )
+        Pd = scale_plant(P, blocks, fits, nmeas, ncon, balance=True)
+        cl = _lower_lft(Pd, K, nmeas, ncon)
+        if np.linalg.eigvals(np.asarray(cl.A)).real.max() >= 0:
+            true, fpk = np.inf, np.nan
+        else:
+            g, fpk = ct.linfnorm(cl, 1e-6)
+            true = float(g)
+        if best is None or true < best[1]:
+            best = (fits, true, th)
+        if not np.isfinite(fpk) or true <= peak * (1.0 + 1e-3) or fpk <= 0:
+            break
+        add = float(fpk) * np.array([0.97, 1.0, 1.03])
+        mu_add = mu_analysis(N, blocks, add, method="complex", lower=False)
+        om = np.concatenate([om, add])
+        logd = np.concatenate([logd, mu_add.logd])
+        up = np.concatenate([up, mu_add.upper])
+        H = np.concatenate([H, frequency_response(N, add)])
+        start = th
+    return best[0], best[1], best[2]
+
+
 def dk_iteration(
     P: ct.StateSpace,
     blocks: Sequence[Block],
@@ -418,6 +747,11 @@ def dk_iteration(
     fit_rtol: float = 0.02,
     mu_rtol: float = 0.005,
     verify_omega: np.ndarray | None = None,
+    d_fit: str = "ls",
+    d_sections: tuple[int, int] = (1, 1),
+    patience: int = 0,
+    mixed_weight: bool = False,
+    mixed_weight_order: int = 2,
 ) -> DKResult:
     """μ-synthesis by D-K iteration (complex D scales).
 
@@ -447,6 +781,26 @@ def dk_iteration(
     verify_omega : numpy.ndarray, optional
         Grid of the independent σ̄ check of each K-step; default
         ``logspace(-4, 4, 600)``.
+    d_fit : {"ls", "minimax"}
+        ``"ls"``: per-scale weighted least squares on ``log d``
+        (:func:`fit_dscale`, orders ``0..max_d_order``). ``"minimax"``: all
+        scales at once, minimizing the peak of the fitted scaled bound
+        (:func:`fit_dscales_minimax`, ``d_sections = (n_real, n_quad)``) on
+        the μ grid extended to 1e-6 … 1e6 rad/s plus ω = 1e9 (a proxy for
+        ∞), then checked on the state-space scaled loop (AB13DD): while its
+        peak lies off the grid above the fitted one, its frequency is added
+        and the fit redone (at most 3 times).
+    patience : int
+        K-steps without improvement tolerated before stopping.
+    mixed_weight : bool
+        Judge each K-step by the *mixed* μ upper bound (AB13MD, real δ kept
+        real) and scale the next K-step's plant by a scalar row weight ``W_r``
+        (order ``mixed_weight_order``, a weighted least-squares fit of
+        ``μ_mixed(ω)/μ_complex(ω)``, weight ``(μ_mixed/peak)²⁰``) on top of the
+        D scales: the K-step then minimizes ``sup |W_r| σ̄(D N D⁻¹)``, at the
+        current K ≈ the mixed bound, instead of the complex one. A heuristic
+        stand-in for G scales (DG-K): nothing rests on it, the returned
+        controller is the one with the lowest *measured* mixed peak.
 
     Returns
     -------
@@ -462,11 +816,23 @@ def dk_iteration(
         raise ValueError(f"max_iter must be >= 1, got {max_iter}")
     fits: list[DFit | None] = [None] * lay.n_scales
     records: list[DKIterationRecord] = []
+    if d_fit not in ("ls", "minimax"):
+        raise ValueError(f"d_fit must be 'ls' or 'minimax', got {d_fit!r}")
     best = None
     logd0 = None
+    stale = 0
+    theta = None
+    fit_bound = float("nan")
+    row_weight: DFit | None = None
     for it in range(max_iter):
         ti = time.perf_counter()
-        Pd = scale_plant(P, blocks, fits, nmeas, ncon) if it else P
+        Pd = (
+            scale_plant(
+                P, blocks, fits, nmeas, ncon, balance=d_fit == "minimax", row_weight=row_weight
+            )
+            if it
+            else P
+        )
         K, gam = step(Pd, nmeas, ncon)
         cld = _lower_lft(Pd, K, nmeas, ncon)
         poles = np.linalg.eigvals(np.asarray(cld.A))
@@ -476,6 +842,9 @@ def dk_iteration(
         H = frequency_response(N, omega)
         mu = mu_analysis(H, blocks, omega, method="complex", lower=True, logd0=logd0)
         logd0 = mu.logd
+        mixed = None
+        if mixed_weight and stable:
+            mixed = mu_analysis(H, blocks, omega, method="mixed", lower=False, logd0=mu.logd)
         records.append(
             DKIterationRecord(
                 iteration=it,
@@ -488,24 +857,50 @@ def dk_iteration(
                 d_orders=tuple(0 if f is None else f.order for f in fits),
                 controller_order=int(K.nstates),
                 seconds=time.perf_counter() - ti,
+                fit_bound=fit_bound,
+                mu_mixed_peak=float("nan") if mixed is None else mixed.peak,
+                mu_mixed_peak_rad_s=float("nan") if mixed is None else mixed.peak_omega,
             )
         )
-        improved = stable and (best is None or mu.peak < best[1].peak * (1.0 - mu_rtol))
-        if stable and (best is None or mu.peak < best[1].peak):
-            best = (K, mu, it, list(fits))
-        if it > 0 and not improved:
+        # The quantity judged: the mixed bound with mixed_weight, else the complex one.
+        score = mixed.peak if mixed is not None else (mu.peak if stable else np.inf)
+        if mixed_weight and not stable:
+            score = np.inf
+        improved = stable and (best is None or score < best[4] * (1.0 - mu_rtol))
+        if stable and (best is None or score < best[4]):
+            best = (K, mu, it, list(fits), score, mixed, row_weight)
+        stale = 0 if improved else stale + 1
+        if it > 0 and stale > patience:
             break
         if it + 1 < max_iter:
-            fits, _err = _choose_fits(omega, H, mu, max_d_order, fit_rtol)
+            if d_fit == "minimax":
+                if not stable:
+                    K, mu, mixed = best[0], best[1], best[5]
+                    N = _lower_lft(P, K, nmeas, ncon)
+                    H = frequency_response(N, omega)
+                fits, fit_bound, theta = _minimax_fits(
+                    P, K, N, mu, blocks, nmeas, ncon, d_sections, theta
+                )
+            else:
+                fits, _err = _choose_fits(omega, H, mu, max_d_order, fit_rtol)
+            if mixed_weight:
+                # W_r ≈ μ_mixed/μ_complex where the mixed bound is high: the K-step
+                # then sees the real parameters' slack (DG-K without G fits).
+                ratio = np.clip(mixed.upper / mixed.complex_upper, 1e-6, 1.0)
+                row_weight = fit_dscale(
+                    omega, ratio, mixed_weight_order, (mixed.upper / mixed.peak) ** 20
+                )
     if best is None:
         raise RuntimeError("D-K iteration: no K-step gave a stable closed loop")
-    K, mu, ib, bfits = best
+    K, mu, ib, bfits, _score, bmixed, brw = best
     return DKResult(
         K=K,
         mu=mu,
         iterations=records,
         best_iteration=ib,
         fits=bfits,
+        mu_mixed=bmixed,
+        row_weight=brw,
         omega=omega,
         blocks=blocks,
         seconds=time.perf_counter() - t0,
@@ -788,6 +1183,11 @@ class MuSynthesisReport:
     seconds_dk: float
     seconds_reduction: float
     blocks: tuple[str, ...]
+    mu_mixed_peak: tuple[float, ...] = ()
+    """Peak mixed μ of each K-step's loop (``mixed_weight`` only, else NaN)."""
+    fit_bound: tuple[float, ...] = ()
+    """Verified scaled norm of the previous loop with each K-step's D fits
+    (minimax fits only, else NaN)."""
 
     def as_dict(self) -> dict[str, object]:
         """Plain dict (JSON-ready)."""
@@ -806,6 +1206,10 @@ def synthesize_mu(
     reduce_tol: float = 0.02,
     mixed_certificate: bool = False,
     hinf_step: HinfStep | None = None,
+    d_fit: str = "ls",
+    d_sections: tuple[int, int] = (1, 1),
+    patience: int = 0,
+    mixed_weight: bool = False,
 ) -> tuple[ct.StateSpace, MuSynthesisReport]:
     """PALS-μ: D-K iteration on the paper's uncertain plant, then reduction.
 
@@ -827,6 +1231,9 @@ def synthesize_mu(
         Also compute the mixed real/complex μ (AB13MD) of the final loop.
     hinf_step : callable, optional
         H∞ step, default :func:`pals_mj.controllers.hinf.hinf_synthesis`.
+    d_fit, d_sections, patience, mixed_weight :
+        See :func:`dk_iteration` (``d_fit="minimax"``: the D fits minimize the
+        peak of the fitted scaled bound, with second-order sections).
 
     Returns
     -------
@@ -854,6 +1261,10 @@ def synthesize_mu(
             max_iter=max_iter,
             max_d_order=max_d_order,
             mu_rtol=mu_rtol,
+            d_fit=d_fit,
+            d_sections=d_sections,
+            patience=patience,
+            mixed_weight=mixed_weight,
         )
         t1 = time.perf_counter()
         if reduce:
@@ -897,5 +1308,7 @@ def synthesize_mu(
         seconds_dk=res.seconds,
         seconds_reduction=t_red,
         blocks=tuple(f"{b.kind}:{b.rows}x{b.cols}" for b in blocks),
+        mu_mixed_peak=tuple(r.mu_mixed_peak for r in its),
+        fit_bound=tuple(r.fit_bound for r in its),
     )
     return Kr, rep

@@ -176,7 +176,10 @@ def synthesize_mu_controller(
         p_nom, st_nom = generalized_plant(lep, uncertain=False, weights=wts)
         k_h = _hinf_retrying(p_nom, st_nom, 1e-3)[0]
         step = _warm_started(k_h)
-    k, rep = synthesize_mu(lep, weights=wts, hinf_step=step)
+    k, rep = synthesize_mu(
+        lep, weights=wts, hinf_step=step, max_iter=6, d_fit="minimax", d_sections=(1, 1),
+        patience=1, mixed_weight=True, mixed_certificate=True,
+    )
     mk = implemented_controller(k, wts)
     report = {
         "method": "D-K iteration: complex mu upper bound with D scales (Osborne + BFGS) on a "
