@@ -199,3 +199,38 @@ def test_scale_plant_balance_keeps_the_transfer_function():
     b = scale_plant(P, blocks, f, 1, 1, balance=True)
     np.testing.assert_allclose(frequency_response(b, om), frequency_response(a, om), rtol=1e-6,
                                atol=1e-12)
+
+
+def test_minimax_dk_step_beats_hinf_mixed_mu_on_default_set():
+    # Issue 9: on the default weight set, one mixed-weighted K-step with minimax
+    # D fits from PALS-H-inf's loop must lower the *mixed* mu upper bound (real
+    # deltas kept real, AB13MD) of PALS-H-inf, analysed the same way on the same
+    # uncertain plant; 60-point grid to keep the test short.
+    from pals_mj.controllers.synthesis.pipeline import _hinf_retrying, _warm_started
+    from pals_mj.controllers.synthesis.weights import resolve_weights
+
+    lep = linear_equivalent()
+    w = resolve_weights("default")
+    Pu, st = generalized_plant(lep, uncertain=True, weights=w)
+    Pn, stn = generalized_plant(lep, uncertain=False, weights=w)
+    blocks = blocks_from_structure(st)
+    om = default_omega(60)
+    with single_threaded_blas():
+        Kh = _hinf_retrying(Pn, stn, 1e-3)[0]
+        Nh = lower_lft(Pu, Kh, st.nmeas, st.ncon)
+        mix_h = mu_analysis(Nh, blocks, om, method="mixed", lower=False)
+        res = dk_iteration(
+            Pu, blocks, st.nmeas, st.ncon, om, hinf_step=_warm_started(Kh), max_iter=2,
+            d_fit="minimax", mixed_weight=True,
+        )
+        r0, r1 = res.iterations
+        # The standard check: the verified (AB13DD, state space) norm of the
+        # H-inf loop scaled by the fitted D is the gridded complex mu to 0.5 %
+        # (least-squares real-pole fits of order 1..4 left it at 1.6 .. 8.9).
+        assert r1.fit_bound <= 1.005 * r0.mu_peak
+        assert r0.mu_mixed_peak == pytest.approx(mix_h.peak, rel=1e-9)
+        assert r1.stable and res.best_iteration == 1
+        N = lower_lft(Pu, res.K, st.nmeas, st.ncon)
+        mix = mu_analysis(N, blocks, om, method="mixed", lower=False)
+    assert mix.peak == pytest.approx(r1.mu_mixed_peak, rel=1e-9)
+    assert mix.peak < 0.995 * mix_h.peak

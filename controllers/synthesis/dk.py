@@ -15,6 +15,15 @@ One iteration, on the uncertain generalized plant ``P`` (inputs
   ``(μ(ω)/μ_peak)²`` puts the fit where μ is high, where it matters. The order
   of each iteration is the lowest in ``0..max_d_order`` whose *fitted* scaled
   bound ``σ̄(W N W⁻¹)`` stays within ``fit_rtol`` of the gridded μ peak.
+* **Minimax D fit** (:func:`fit_dscales_minimax`, ``d_fit="minimax"``): all
+  scales at once, each ``c (s+z)/(s+p) · (s²+2ζ_zω_z s+ω_z²)/(s²+2ζ_pω_p s+ω_p²)``
+  (log parameters: stable, minimum phase), chosen to minimize the peak of the
+  fitted scaled bound ``σ̄(W N W⁻¹)`` on the grid extended to 1e-6…1e6 rad/s
+  and ω = 1e9; then the state-space scaled loop's norm (AB13DD) is checked and
+  an off-grid peak added to the grid. The scaled plant is balanced
+  (``scale_plant(balance=True)``). With ``mixed_weight`` each K-step is judged
+  by the mixed bound and the next plant carries a scalar weight fitted to
+  ``μ_mixed/μ_complex`` (issue 9; docs/mu_synthesis.md).
 * **Convergence**: stop when the peak μ falls by less than ``mu_rtol``
   (relative) from the best so far, or after ``max_iter`` K-steps; the best
   iteration's controller is returned.
@@ -60,6 +69,8 @@ __all__ = [
     "closed_loop_gramians",
     "dk_iteration",
     "fit_dscale",
+    "fit_dscales_minimax",
+    "fit_row_weight",
     "reduce_controller",
     "scale_plant",
     "synthesize_mu",
@@ -496,6 +507,60 @@ def fit_dscales_minimax(
     return fits, peak, thetas
 
 
+def fit_row_weight(
+    omega: np.ndarray,
+    target: np.ndarray,
+    sigma: np.ndarray,
+    order: int = 2,
+    beta: float = 50.0,
+) -> DFit:
+    """Scalar weight ``W_r`` with ``|W_r(jω)| σ̄(ω) ≥ target(ω)`` on the grid, lowest peak.
+
+    The upper envelope (not a least-squares fit) of ``target/σ̄``: minimizes the
+    smooth maximum of ``log |W_r| + log σ̄`` subject to ``log |W_r| ≥ log target
+    − log σ̄`` at every grid point (SLSQP), ``W_r = c ∏ (s+z_i)/(s+p_i)`` of
+    the given order (real, log parameters: stable, minimum phase), corners in
+    ``[ω_0/10, 10 ω_end]``. Started from the weighted least-squares fit
+    (:func:`fit_dscale`, weight ``(target/peak)²⁰``) raised until feasible.
+    """
+    omega = np.asarray(omega, dtype=float)
+    lr = np.log(np.asarray(target, dtype=float)) - np.log(np.asarray(sigma, dtype=float))
+    lsig = np.log(np.asarray(sigma, dtype=float))
+    w2 = omega**2
+    t = np.asarray(target, dtype=float)
+    f0 = fit_dscale(omega, np.exp(lr), order, (t / t.max()) ** 20)
+    th0 = [np.log(f0.gain)]
+    for z, p in zip(f0.zeros, f0.poles, strict=True):
+        th0 += [np.log(z), np.log(p)]
+    th0 = np.asarray(th0, dtype=float)
+    th0[0] += max(0.0, float(np.max(lr - np.log(f0.magnitude(omega))))) + 1e-6
+    lw = (np.log(omega[0] / 10.0), np.log(omega[-1] * 10.0))
+    bounds = [(-50.0, 50.0)] + [lw] * (2 * order)
+    th0[1:] = np.clip(th0[1:], lw[0] + 1e-9, lw[1] - 1e-9)
+
+    def obj(th):
+        lm, jac = _sections_logmag(th, order, 0, w2)
+        v = lm + lsig
+        m = float(v.max())
+        e = np.exp(beta * (v - m))
+        wsm = e / e.sum()
+        return m + float(np.log(e.sum())) / beta, wsm @ jac
+
+    def con(th):
+        return _sections_logmag(th, order, 0, w2)[0] - lr
+
+    def con_jac(th):
+        return _sections_logmag(th, order, 0, w2)[1]
+
+    sol = scipy.optimize.minimize(
+        obj, th0, jac=True, method="SLSQP", bounds=bounds,
+        constraints=[{"type": "ineq", "fun": con, "jac": con_jac}],
+        options={"maxiter": 300, "ftol": 1e-10},
+    )
+    th = sol.x if np.all(con(sol.x) >= -1e-6) else th0
+    return _sections_fit(th, order, 0)
+
+
 # ---------------------------------------------------------------------------
 # Scaled plant
 # ---------------------------------------------------------------------------
@@ -752,6 +817,7 @@ def dk_iteration(
     patience: int = 0,
     mixed_weight: bool = False,
     mixed_weight_order: int = 2,
+    mixed_weight_power: float = 1.0,
 ) -> DKResult:
     """μ-synthesis by D-K iteration (complex D scales).
 
@@ -884,12 +950,16 @@ def dk_iteration(
             else:
                 fits, _err = _choose_fits(omega, H, mu, max_d_order, fit_rtol)
             if mixed_weight:
-                # W_r ≈ μ_mixed/μ_complex where the mixed bound is high: the K-step
-                # then sees the real parameters' slack (DG-K without G fits).
-                ratio = np.clip(mixed.upper / mixed.complex_upper, 1e-6, 1.0)
-                row_weight = fit_dscale(
-                    omega, ratio, mixed_weight_order, (mixed.upper / mixed.peak) ** 20
-                )
+                # |W_r| ≥ μ_mixed/σ̄(D_fit N D_fit⁻¹) on the grid, lowest peak of the
+                # weighted scaled bound: the K-step then sees the real parameters'
+                # slack (DG-K without G fits) and never less than the mixed bound.
+                logm = np.zeros((omega.size, lay.n_scales))
+                for k, f in enumerate(fits):
+                    if f is not None:
+                        logm[:, k] = np.log(f.magnitude(omega))
+                sig = _scaled_sigma(H, lay, logm)
+                target = sig * (mixed.upper / sig) ** mixed_weight_power
+                row_weight = fit_row_weight(omega, target, sig, mixed_weight_order)
     if best is None:
         raise RuntimeError("D-K iteration: no K-step gave a stable closed loop")
     K, mu, ib, bfits, _score, bmixed, brw = best

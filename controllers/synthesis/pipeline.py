@@ -159,6 +159,15 @@ def synthesize_mu_controller(
     best-iterate rule). On the default set a cold start ends at mu = 1.46, above
     H-inf's 1.325 (docs/weights.md).
 
+    Issue 9 (docs/mu_synthesis.md, "mu that earns its name"): the D scales are
+    fitted by minimax (``d_fit="minimax"``: one first- and one second-order
+    section per scale, the peak of the fitted scaled bound minimized and checked
+    on the state-space loop), the scaled plant is balanced, each K-step is judged
+    by the mixed (real/complex) mu bound and weighted by the mixed/complex ratio
+    (``mixed_weight``), and the reduction keeps mu within 0.5 % pointwise. On the
+    default set the mixed bound falls from H-inf's 1.2645 to 1.2429 (160-point
+    grid; whole axis 1.2656 -> 1.2562).
+
     Returns
     -------
     cf : ControllerFile
@@ -178,15 +187,18 @@ def synthesize_mu_controller(
         step = _warm_started(k_h)
     k, rep = synthesize_mu(
         lep, weights=wts, hinf_step=step, max_iter=6, d_fit="minimax", d_sections=(1, 1),
-        patience=1, mixed_weight=True, mixed_certificate=True,
+        patience=1, mixed_weight=True, mixed_certificate=True, reduce_tol=0.005,
     )
     mk = implemented_controller(k, wts)
     report = {
         "method": "D-K iteration: complex mu upper bound with D scales (Osborne + BFGS) on a "
-        "log frequency grid, order-1 minimum-phase D fits, H-inf K-steps by gamma bisection "
-        "over SB10FD with verified closed-loop norms; closed-loop balanced truncation, "
-        "certified by mu over the whole axis (grid extended to 1e6 rad/s with the closed-loop "
-        "pole frequencies, and omega -> inf)",
+        "log frequency grid; minimax D fits (one first- and one second-order minimum-phase "
+        "section per scale, peak of the fitted scaled bound minimized, verified by AB13DD on "
+        "the scaled loop); K-steps judged by the mixed mu bound (AB13MD) and weighted by the "
+        "mixed/complex ratio; H-inf K-steps by gamma bisection over SB10FD on the balanced "
+        "scaled plant with verified closed-loop norms; closed-loop balanced truncation "
+        "(mu within 0.5 % pointwise), certified by mu over the whole axis (grid extended to "
+        "1e6 rad/s with the closed-loop pole frequencies, and omega -> inf), mixed and complex",
         "mu": rep.as_dict(),
         "mu_peak": rep.mu_reduced,
         "warm_start": bool(warm_start),
