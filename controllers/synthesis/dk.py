@@ -1253,15 +1253,19 @@ class MuSynthesisReport:
     seconds_dk: float
     seconds_reduction: float
     blocks: tuple[str, ...]
-    mu_mixed_peak: tuple[float, ...] = ()
-    """Peak mixed μ of each K-step's loop (``mixed_weight`` only, else NaN)."""
-    fit_bound: tuple[float, ...] = ()
+    mu_mixed_peak: tuple[float | None, ...] = ()
+    """Peak mixed μ of each K-step's loop (``mixed_weight`` only, else None)."""
+    fit_bound: tuple[float | None, ...] = ()
     """Verified scaled norm of the previous loop with each K-step's D fits
-    (minimax fits only, else NaN)."""
+    (minimax fits only, else None; None for the first step)."""
 
     def as_dict(self) -> dict[str, object]:
         """Plain dict (JSON-ready)."""
         return asdict(self)
+
+
+def _finite_or_none(x: float) -> float | None:
+    return float(x) if np.isfinite(x) else None
 
 
 def synthesize_mu(
@@ -1378,7 +1382,7 @@ def synthesize_mu(
         seconds_dk=res.seconds,
         seconds_reduction=t_red,
         blocks=tuple(f"{b.kind}:{b.rows}x{b.cols}" for b in blocks),
-        mu_mixed_peak=tuple(r.mu_mixed_peak for r in its),
-        fit_bound=tuple(r.fit_bound for r in its),
+        mu_mixed_peak=tuple(_finite_or_none(r.mu_mixed_peak) for r in its),
+        fit_bound=tuple(_finite_or_none(r.fit_bound) for r in its),
     )
     return Kr, rep
