@@ -146,12 +146,38 @@ def synthesize_hinf_controller(
     return cf, {"K": k, "CL": cl, "P": p, "structure": st}
 
 
+DK_METHODS = ("classic", "minimax")
+_MU_METHOD = {
+    "classic": "D-K iteration: complex mu upper bound with D scales (Osborne + BFGS) on a "
+    "log frequency grid, order-1 minimum-phase D fits, H-inf K-steps by gamma bisection "
+    "over SB10FD with verified closed-loop norms; closed-loop balanced truncation, "
+    "certified by mu over the whole axis (grid extended to 1e6 rad/s with the closed-loop "
+    "pole frequencies, and omega -> inf)",
+    "minimax": "D-K iteration: complex mu upper bound with D scales (Osborne + BFGS) on a "
+    "log frequency grid; minimax D fits (one first- and one second-order minimum-phase "
+    "section per scale, peak of the fitted scaled bound minimized, verified by AB13DD on "
+    "the scaled loop); K-steps judged by the mixed mu bound (AB13MD) and weighted by the "
+    "mixed/complex ratio; H-inf K-steps by gamma bisection over SB10FD on the balanced "
+    "scaled plant with verified closed-loop norms; closed-loop balanced truncation "
+    "(mu within 0.5 % pointwise), certified by mu over the whole axis (grid extended to "
+    "1e6 rad/s with the closed-loop pole frequencies, and omega -> inf), mixed and complex",
+}
+
+
 def synthesize_mu_controller(
     lep: LinearEquivalentParams | None = None,
     weights: Weights | str | None = None,
     warm_start: bool = True,
+    dk_method: str = "classic",
 ) -> tuple[ControllerFile, dict]:
     """PALS-mu: D-K iteration on the uncertain plant, reduced; ``M K`` as a file.
+
+    ``dk_method``: ``"classic"`` (the shipped default: order-1 D fits, complex
+    bound, reduction within 2 %) or ``"minimax"`` (below). On the default set
+    classic D-K keeps its warm start (no scaled step beats it), so PALS-mu is
+    PALS-H-inf reduced; minimax D-K lowers mixed mu (1.261 -> 1.248 whole axis)
+    but the car's stroke rises 8-11 % and a lower arm touches its stop at
+    2403 kg (docs/weights.md): judged on the car, classic ships.
 
     ``warm_start``: the first K-step is PALS-H-inf's controller (nominal synthesis)
     instead of an H-inf synthesis on the unscaled uncertain plant, so D-K starts
@@ -185,20 +211,19 @@ def synthesize_mu_controller(
         p_nom, st_nom = generalized_plant(lep, uncertain=False, weights=wts)
         k_h = _hinf_retrying(p_nom, st_nom, 1e-3)[0]
         step = _warm_started(k_h)
-    k, rep = synthesize_mu(
-        lep, weights=wts, hinf_step=step, max_iter=6, d_fit="minimax", d_sections=(1, 1),
-        patience=1, mixed_weight=True, mixed_certificate=True, reduce_tol=0.005,
-    )
+    if dk_method not in DK_METHODS:
+        raise ValueError(f"dk_method = {dk_method!r} must be one of {', '.join(DK_METHODS)}")
+    if dk_method == "minimax":
+        k, rep = synthesize_mu(
+            lep, weights=wts, hinf_step=step, max_iter=6, d_fit="minimax", d_sections=(1, 1),
+            patience=1, mixed_weight=True, mixed_certificate=True, reduce_tol=0.005,
+        )
+    else:
+        k, rep = synthesize_mu(lep, weights=wts, hinf_step=step)
     mk = implemented_controller(k, wts)
     report = {
-        "method": "D-K iteration: complex mu upper bound with D scales (Osborne + BFGS) on a "
-        "log frequency grid; minimax D fits (one first- and one second-order minimum-phase "
-        "section per scale, peak of the fitted scaled bound minimized, verified by AB13DD on "
-        "the scaled loop); K-steps judged by the mixed mu bound (AB13MD) and weighted by the "
-        "mixed/complex ratio; H-inf K-steps by gamma bisection over SB10FD on the balanced "
-        "scaled plant with verified closed-loop norms; closed-loop balanced truncation "
-        "(mu within 0.5 % pointwise), certified by mu over the whole axis (grid extended to "
-        "1e6 rad/s with the closed-loop pole frequencies, and omega -> inf), mixed and complex",
+        "method": _MU_METHOD[dk_method],
+        "dk_method": dk_method,
         "mu": rep.as_dict(),
         "mu_peak": rep.mu_reduced,
         "warm_start": bool(warm_start),

@@ -16,6 +16,7 @@ from pathlib import Path
 
 from pals_mj.controllers.io import save_controller
 from pals_mj.controllers.synthesis.pipeline import (
+    DK_METHODS,
     MEAS_UNITS,
     synthesize_hinf_controller,
     synthesize_mu_controller,
@@ -66,6 +67,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         f"(default {DEFAULT_WEIGHT_SET}; docs/weights.md)",
     )
     parser.add_argument(
+        "--dk",
+        choices=DK_METHODS,
+        default="classic",
+        help="D-K method for --kind mu: classic (default, shipped) or minimax (D fits "
+        "that follow resonant D scales, K-steps judged by mixed mu; lower mixed mu, more "
+        "stroke in the car, ~3 min; docs/mu_synthesis.md)",
+    )
+    parser.add_argument(
         "--rtol",
         type=float,
         default=1e-3,
@@ -105,8 +114,10 @@ def main(args: argparse.Namespace) -> int:
         if args.report:
             plot_sigma(extra["CL"], out / "hinf_sigma.png", cf.report["gamma"])
     if "mu" in kinds:
-        print("mu: D-K iteration (about half a minute)...", flush=True)
-        cf, extra = synthesize_mu_controller(weights=wts)
+        dk = getattr(args, "dk", "classic")
+        took = "about half a minute" if dk == "classic" else "about three minutes"
+        print(f"mu: D-K iteration, {dk} ({took})...", flush=True)
+        cf, extra = synthesize_mu_controller(weights=wts, dk_method=dk)
         path = save_controller(out / "mu.json", cf)
         rep = extra["report"]
         per_it = ", ".join(f"{m:.4g}" for m in rep.mu_peak)
