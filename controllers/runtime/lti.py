@@ -96,6 +96,18 @@ def measurement_vector(meas: Measurements, f_ref: np.ndarray | None = None) -> n
 
 
 @numba.njit(cache=True)
+def _affine(m, n, x, y, out):
+    """out = m x + n y (loops: no temporaries)."""
+    for i in range(out.size):
+        s = 0.0
+        for j in range(x.size):
+            s += m[i, j] * x[j]
+        for j in range(y.size):
+            s += n[i, j] * y[j]
+        out[i] = s
+
+
+@numba.njit(cache=True)
 def _lti_kernel(x, a, b, c, d, sel, rocker_torque, beta, susp_defl, acc, f_ref, limit,
                 y, u, out):
     """One control period: y by the selector, u = C x + D y, x <- A x + B y, the torques
@@ -111,22 +123,9 @@ def _lti_kernel(x, a, b, c, d, sel, rocker_torque, beta, susp_defl, acc, f_ref, 
             y[j] = susp_defl[k - 4]
         else:
             y[j] = acc[k - 8]
-    n = x.size
-    for i in range(u.size):
-        s = 0.0
-        for j in range(n):
-            s += c[i, j] * x[j]
-        for j in range(y.size):
-            s += d[i, j] * y[j]
-        u[i] = s
-    xn = np.empty(n)
-    for i in range(n):
-        s = 0.0
-        for j in range(n):
-            s += a[i, j] * x[j]
-        for j in range(y.size):
-            s += b[i, j] * y[j]
-        xn[i] = s
+    _affine(c, d, x, y, u)  # u = C x + D y
+    xn = np.empty(x.size)
+    _affine(a, b, x, y, xn)  # x+ = A x + B y
     x[:] = xn
     for i in range(4):
         t = beta[i] * u[i]
