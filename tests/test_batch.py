@@ -161,8 +161,13 @@ def test_dask_local_cluster_with_two_workers_equals_a_serial_run(tmp_path):
 
 
 def _complete(batch_dir):
+    """Run folders in place and COMPLETE. Not staging folders (``.<id>.staging-<pid>``):
+    pathlib's glob matches dot names, and a staging folder holds its COMPLETE marker a
+    moment before it is renamed into place -- a kill in that moment leaves a run that
+    is rightly redone."""
     runs = Path(batch_dir) / store.RUNS_DIR
-    return sorted(p.name for p in runs.glob("*") if (p / "COMPLETE").is_file()) \
+    return sorted(p.name for p in runs.glob("*")
+                  if not p.name.startswith(".") and (p / "COMPLETE").is_file()) \
         if runs.is_dir() else []
 
 
