@@ -109,7 +109,7 @@ def _affine(m, n, x, y, out):
 
 @numba.njit(cache=True)
 def _lti_kernel(x, a, b, c, d, sel, rocker_torque, beta, susp_defl, acc, f_ref, limit,
-                y, u, out):
+                y, u, xn, out):
     """One control period: y by the selector, u = C x + D y, x <- A x + B y, the torques
     beta u clipped at +-limit into ``out``. Returns -1, or the index of a bad beta."""
     for i in range(4):
@@ -124,8 +124,7 @@ def _lti_kernel(x, a, b, c, d, sel, rocker_torque, beta, susp_defl, acc, f_ref, 
         else:
             y[j] = acc[k - 8]
     _affine(c, d, x, y, u)  # u = C x + D y
-    xn = np.empty(x.size)
-    _affine(a, b, x, y, xn)  # x+ = A x + B y
+    _affine(a, b, x, y, xn)  # x+ = A x + B y (xn: scratch, then copied)
     x[:] = xn
     for i in range(4):
         t = beta[i] * u[i]
@@ -181,6 +180,7 @@ class LTIController:
         self._u = np.zeros(4)
         self._zero_ref = np.zeros(4)
         self._acc = np.zeros(3)
+        self._xn = np.zeros(sys.nstates)
 
     def reset(self, control_period_s: float) -> None:
         """Discretize (Tustin) at the control period and zero the state."""
@@ -270,7 +270,7 @@ class LTIController:
         out = np.empty(4)
         bad = _lti_kernel(self._x, a, b, c, d, self._sel, np.asarray(meas.rocker_torque, float),
                           beta, np.asarray(meas.susp_defl, float), acc, ref,
-                          float(self.torque_limit_Nm), self._y, self._u, out)
+                          float(self.torque_limit_Nm), self._y, self._u, self._xn, out)
         if bad >= 0:
             raise ValueError(f"meas.beta must be 4 positive values (m/rad), got {meas.beta!r}")
         return out

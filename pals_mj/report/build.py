@@ -132,7 +132,8 @@ def _qualitative(rows) -> list[tuple[str, str]]:
     return lines
 
 
-def _figures(batch_dir: Path, rows: list[dict], folder: Path) -> list[str]:
+def _figures(batch_dir: Path, rows: list[dict], folder: Path,
+             handling: dict[str, dict[str, dict]] | None = None) -> list[str]:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -249,7 +250,9 @@ def _figures(batch_dir: Path, rows: list[dict], folder: Path) -> list[str]:
     over_payload("bump", [("heave_acc_p2p", "z_s'' peak-to-peak (m/s^2)", False),
                           ("tire_defl_FL_p2p", "FL tire deflection p2p (m)", False)],
                  "bump_p2p_over_payload.png", "bump 0.05 x 2 m, 20 km/h")
-    written += _handling_figures(batch_dir, rows, folder, plt)
+    if handling is None:
+        handling = {m: handling_series(batch_dir, rows, m) for m in MANOEUVRE_CASES}
+    written += _handling_figures(handling, folder, plt)
     return written
 
 
@@ -274,9 +277,9 @@ def handling_series(batch_dir: Path, rows: list[dict], manoeuvre: str) -> dict[s
     return out
 
 
-def _handling_figures(batch_dir: Path, rows: list[dict], folder: Path, plt) -> list[str]:
+def _handling_figures(handling: dict[str, dict[str, dict]], folder: Path, plt) -> list[str]:
     written = []
-    corner = handling_series(batch_dir, rows, "steady-cornering")
+    corner = handling.get("steady-cornering", {})
     if corner:
         fig, ax = plt.subplots(figsize=(6.5, 4.5))
         for s, z in corner.items():
@@ -297,7 +300,7 @@ def _handling_figures(batch_dir: Path, rows: list[dict], folder: Path, plt) -> l
                                                            ("roll", "roll (deg)")),
          "ISO 7975 brake in a turn, 80 km/h"),
     ):
-        ser = handling_series(batch_dir, rows, man)
+        ser = handling.get(man, {})
         if not ser:
             continue
         fig, axes = plt.subplots(len(panels), 1, figsize=(8, 2.8 * len(panels)), sharex=True)
@@ -315,7 +318,7 @@ def _handling_figures(batch_dir: Path, rows: list[dict], folder: Path, plt) -> l
         fig.savefig(folder / name, dpi=110)
         plt.close(fig)
         written.append(name)
-    stats = handling_power(batch_dir, rows)
+    stats = handling_power(series=handling)
     if stats:
         mans = [m for m in MANOEUVRE_CASES if any(m in v for v in stats.values())]
         fig, axes = plt.subplots(1, 2, figsize=(11, 4))
@@ -338,11 +341,18 @@ def _handling_figures(batch_dir: Path, rows: list[dict], folder: Path, plt) -> l
     return written
 
 
-def handling_power(batch_dir: Path, rows: list[dict]) -> dict[str, dict[str, dict[str, float]]]:
-    """Mean and peak total battery power (W) per scheme and manoeuvre (PMSM runs only)."""
+def handling_power(batch_dir: Path | None = None, rows: list[dict] | None = None, *,
+                   series: dict[str, dict[str, dict]] | None = None,
+                   ) -> dict[str, dict[str, dict[str, float]]]:
+    """Mean and peak total battery power (W) per scheme and manoeuvre (PMSM runs only).
+
+    ``series``: the manoeuvres' :func:`handling_series`, if already loaded; else they
+    are read from ``batch_dir`` for ``rows``."""
+    if series is None:
+        series = {m: handling_series(batch_dir, rows, m) for m in MANOEUVRE_CASES}
     out: dict[str, dict[str, dict[str, float]]] = {}
     for man in MANOEUVRE_CASES:
-        for s, z in handling_series(batch_dir, rows, man).items():
+        for s, z in series.get(man, {}).items():
             pw = z["power"]
             if pw.size and np.all(np.isfinite(pw)):
                 out.setdefault(s, {})[man] = {"mean_W": float(np.mean(pw)),
@@ -386,7 +396,8 @@ def build_report(batch_dir: str | Path, out_dir: str | Path | None = None) -> Pa
     except (OSError, ValueError):
         meta = {}
     with staged_dir(out, replace=True) as tmp:
-        figs = _figures(b, rows, tmp)
+        handling = {m: handling_series(b, rows, m) for m in MANOEUVRE_CASES}
+        figs = _figures(b, rows, tmp, handling)
         md = ["# Paper (Feng et al., Sec. IV) beside this batch", "",
               f"Batch `{b}`: {len(rows)} runs, "
               f"{sum(r.get('status') == 'ok' for r in rows)} ok. Reductions are against the "
@@ -434,7 +445,7 @@ def build_report(batch_dir: str | Path, out_dir: str | Path | None = None) -> Pa
                          for m in MC_METRICS]
                 md.append(f"| {e['group']} | {e['scheme']} | {e['n']} | " + " | ".join(cells)
                           + " |")
-        hp = handling_power(b, rows)
+        hp = handling_power(series=handling)
         if hp:
             mans = [m for m in MANOEUVRE_CASES if any(m in v for v in hp.values())]
             md += ["", f"## Handling: battery power, all four corners (M_s = {M_NOM:g} kg)", "",
