@@ -115,8 +115,10 @@ def test_rms_tire_deflection_delivered(road, case):
     assert ratio.max() <= DELIVERED_DLT_RATIO, f"{case}: RMS dl_t / passive {np.round(ratio, 3)}"
 
 
-@pytest.mark.xfail(strict=True, reason="issue 9's bar: front RMS dl_t 1.10-1.16x passive at "
-                   "4 Hz gains of 10.5-11.9 dB (docs/weights.md trade-off)")
+@pytest.mark.xfail(strict=True, reason="issue 9's bar: front RMS dl_t 1.10-1.17x passive at "
+                   "4 Hz gains of 10.5-11.9 dB: the H-inf weight family's trade-off, not the "
+                   "car's (a body-sensor LTI witness, tools/convex_design.py, gives 0.89-0.94 "
+                   "at 9.3-9.8 dB; docs/weights.md)")
 @pytest.mark.parametrize("case", CASES, ids=[f"{c}-{m:.0f}" for c, m in CASES])
 def test_rms_tire_deflection_within_5_percent_of_passive(road, case):
     ratio = _dlt_ratio(road, case)
