@@ -200,3 +200,26 @@ def test_pmsm_moves_the_mu_4hz_result_by_less_than_1_db():
         band[a] = p[(f >= 3.5) & (f <= 4.5)].mean()
     assert abs(10 * np.log10(band["pmsm"] / band["lag"])) < 1.0
 
+
+
+def test_saturated_hold_does_not_ring_at_the_step_rate():
+    """ISO 7401 step steer with PALS-PID: the demand sits at the 273 N m limit while the
+    rockers hold the roll. With the gearbox's direction blend too sharp for the 1 ms
+    step the delivered torque alternated 246 <-> 273 N m every step (6.6 N m RMS
+    above 100 Hz, 0.5 kW of battery-power chatter); the blend's speed scale is now
+    set from the step (docs/actuator.md). Above 100 Hz nothing but the road's and
+    the car's own content may remain (< 0.1 N m here: the road is flat)."""
+    from scipy import signal
+
+    from pals_mj.scenario import Scenario, run_scenario
+
+    r = run_scenario(Scenario(road="flat", manoeuvre="step-steer", speed_kmh=100.0,
+                              duration_s=6.0, controller="pid", actuator="pmsm"))
+    t = r["t"]
+    hold = t > 1.0
+    assert np.mean(np.abs(r["torque_demand"][hold]) >= 273.0 - 1e-6) > 0.5  # really saturated
+    b, a = signal.butter(4, 100.0, "high", fs=1.0 / float(t[1] - t[0]))
+    hf = signal.filtfilt(b, a, r["rocker_torque"], axis=0)[hold]
+    assert hf.std(axis=0).max() < 0.1, hf.std(axis=0)
+    hp = signal.filtfilt(b, a, r["battery_power"], axis=0)[hold]
+    assert hp.std(axis=0).max() < 1.0, hp.std(axis=0)  # W

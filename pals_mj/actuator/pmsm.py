@@ -12,8 +12,10 @@ Per corner, every physics step ``dt`` (the current loop runs ten times in it,
     P_elec = 1.5 (v_d i_d + v_q i_q) ;  P_batt = P_elec / eta_c (motoring), P_elec eta_c (regen)
 
 ``s`` is +1 when the motor drives the load and -1 when the load back-drives it
-(the gearbox loses in both directions), blended smoothly near zero power so the
-torque does not chatter as the rocker reverses. Back-driven, the current limit
+(the gearbox loses in both directions), blended as ``sign(T) tanh(w_r / w_s)``
+over a rocker speed ``w_s`` set by the physics step (``_DIRECTION_MARGIN``:
+0.26 rad/s at 1 ms with Table I's drive), so the torque does not chatter as
+the rocker reverses or holds still at the limit. Back-driven, the current limit
 is scaled by ``eta_g`` so the shaft torque stays within the peak (and, after
 the I^2 t foldback, the continuous) rating. The PI gains cancel the
 winding pole (``K_p = L w_c``, ``K_i = R w_c``) at ``current_bandwidth_Hz``
@@ -43,8 +45,8 @@ __all__ = ["PMSMDrive", "drive_constants"]
 
 # Parameter vector layout of the kernel.
 (_KT, _G, _P, _R, _L, _VMAX, _ETA_G, _ETA_C, _TAU, _IPK, _ICONT, _WC, _REGEN,
- _PSI, _WF, _TPK) = range(16)
-N_PARAMS = 16
+ _PSI, _WF, _TPK, _JR) = range(17)
+N_PARAMS = 17
 # State rows per corner.
 _ID, _IQ, _XI_D, _XI_Q, _X2, _VD, _VQ, _TQ, _PB, _PCU = range(10)
 # Energy accounts per corner (J), since reset: battery, copper, converter, gearbox, shaft.
@@ -52,7 +54,9 @@ _EB, _ECU, _ECONV, _EGEAR, _ESHAFT = range(10, 15)
 _TF = 15  # the filtered torque demand (N m)
 _WPREV, _STARTED = 16, 17  # rocker rate of the previous step (rad/s); 1 after the first step
 N_STATE = 18
-_P_SMOOTH_W = 1.0
+_DIRECTION_MARGIN = 0.5
+"""Largest step gain ``c dt / J`` allowed to the gearbox's direction blend (explicit
+stability needs < 2): sets the blend's rocker-speed scale (docs/actuator.md)."""
 
 
 def drive_constants(p: ActuatorParams) -> dict[str, float]:
@@ -92,6 +96,7 @@ def _param_vector(p: ActuatorParams) -> np.ndarray:
     v[_PSI] = c["flux_linkage_Wb"]
     v[_WF] = c["torque_filter_rad_s"]
     v[_TPK] = p.peak_torque_Nm
+    v[_JR] = p.reflected_inertia_kgm2
     return v
 
 
@@ -104,6 +109,13 @@ def _drive_step(P, S, demand, rocker_rate, dt, n_sub, torque_out):
     wc, psi = P[_WC], P[_PSI]
     kp, ki = L * wc, R * wc
     h = dt / n_sub
+    # The gearbox's loss flips with the direction of power (Coulomb-like). Blended
+    # over a rocker speed w_s it acts, near zero speed, as a damper of rate
+    # c = T |ln eta_g| / w_s against the reflected inertia J; advanced explicitly
+    # at dt that rings at the Nyquist rate once c dt / J > 2 (measured: 246 <-> 273
+    # N m step to step with a saturated demand and the rocker held, as in a step
+    # steer). w_s keeps c dt / J <= _DIRECTION_MARGIN at the peak torque.
+    w_s = max(P[_TPK] * abs(math.log(eta_g)) * dt / (_DIRECTION_MARGIN * P[_JR]), 1e-9)
     for i in range(4):
         # MuJoCo's semi-implicit step moves the rocker with its end-of-step velocity:
         # the drive works against that, predicted linearly from the last two rates
@@ -125,7 +137,7 @@ def _drive_step(P, S, demand, rocker_rate, dt, n_sub, torque_out):
         iq_ref = S[i, _TF] / (kt * G)
         # back-driven, the load sees G T_motor / eta_g: the current limit takes eta_g
         # so that the shaft torque stays inside the actuator's rating
-        sp = math.tanh(kt * iq_ref * w_m / _P_SMOOTH_W)
+        sp = math.copysign(1.0, iq_ref) * math.tanh(w_r / w_s)
         if sp < 0.0:
             ilim *= eta_g ** (-sp)
         if iq_ref > ilim:
@@ -162,7 +174,7 @@ def _drive_step(P, S, demand, rocker_rate, dt, n_sub, torque_out):
         p_m /= n_sub
         iq = S[i, _IQ]
         t_m = kt * iq
-        s = math.tanh(t_m * w_m / _P_SMOOTH_W)
+        s = math.copysign(1.0, t_m) * math.tanh(w_r / w_s)
         t_shaft = G * t_m * eta_g**s
         clip = 0.0  # the output is held at its rating; what a transient asks beyond it
         if t_shaft > P[_TPK]:  # is lost in the gearbox (sub-millisecond with the fast loop)
