@@ -22,14 +22,17 @@ from __future__ import annotations
 import hashlib
 import json
 import uuid
-from collections.abc import Mapping
+from collections import OrderedDict
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import mujoco
 import numpy as np
+import pyarrow as pa
 import rerun as rr
 import rerun.blueprint as rrb
+from rerun.chunk import Chunk
 
 from pals_mj.sim.loop import RunResult
 from pals_mj.vehicle.params import CORNERS
@@ -39,6 +42,10 @@ __all__ = [
     "TIMELINE",
     "DEFAULT_APP_ID",
     "record_run",
+    "record_batch_run",
+    "run_chunks",
+    "BATCH_SIGNALS",
+    "recording_id_for",
     "signal_entity",
     "body_entity",
     "geom_entity",
@@ -52,9 +59,21 @@ TIMELINE = "sim_time"
 DEFAULT_APP_ID = "pals_mj"
 """Application id of the recordings (the viewer groups recordings and blueprints by it)."""
 
+BATCH_SIGNALS: tuple[str, ...] = (
+    "heave_acc", "pitch_acc", "roll_acc", "pitch", "roll",
+    "speed", "longitudinal_acc", "lateral_acc", "yaw_rate", "steering_wheel_angle",
+    "susp_defl", "tire_defl", "tire_load", "rocker_torque", "torque_demand", "battery_power",
+)
+"""Signals of a batch run's recording (:func:`record_batch_run`): those the batch's
+metrics are computed from (ride accelerations and attitude, the handling signals,
+suspension and tire deflections, tire loads, rocker torque and demand, battery power)
+and the default blueprint plots. A run's ``timeseries.npz`` keeps every signal; the
+recording's cost is mostly per logged sample (docs/inspection.md)."""
+
 _SKIP_SIGNALS = ("t", "t_pose", "qpos")
 _DEFAULT_RGBA = (0.5, 0.5, 0.5, 1.0)  # MuJoCo's default geom/tendon rgba
 _MAX_ROAD_VERTICES = 200_000
+_VEC3_TYPE = rr.components.LineStrip3DBatch._ARROW_DATATYPE.value_type  # fixed_size_list<f32>[3]
 
 
 # ----------------------------------------------------------------- entity paths
@@ -257,6 +276,12 @@ def _recording_id(result: RunResult) -> str:
     return str(uuid.UUID(bytes=h.digest()[:16], version=4))
 
 
+def recording_id_for(key: str) -> str:
+    """A recording id (UUID) derived from ``key``, e.g. a batch run's id, which already
+    identifies the run's configuration and code (hashing the data again is not needed)."""
+    return str(uuid.UUID(bytes=hashlib.sha256(key.encode()).digest()[:16], version=4))
+
+
 def _plot_signals(signals: Mapping[str, np.ndarray]) -> list[str]:
     n = len(signals["t"])
     out = []
@@ -279,9 +304,10 @@ def record_run(
     model: mujoco.MjModel,
     *,
     pose_rate_hz: float = 50.0,
+    signals: Sequence[str] | None = None,
     app_id: str = DEFAULT_APP_ID,
     recording_id: str | None = None,
-    blueprint: rrb.Blueprint | None = None,
+    blueprint: rrb.Blueprint | bool | None = None,
 ) -> Path:
     """Write a rerun recording (``.rrd``) of a finished run.
 
@@ -298,13 +324,17 @@ def record_run(
     pose_rate_hz : float
         Rate of the 3D poses (display rate); the saved poses are decimated by
         an integer stride, never interpolated. Capped by the saved pose rate.
+    signals : sequence of str, optional
+        Only these signals (those of them the run has and produces; e.g.
+        :data:`BATCH_SIGNALS`); default every plottable signal.
     app_id : str
         Rerun application id.
     recording_id : str, optional
         Rerun recording id; by default a UUID hashed from the run's data, so
         the same run always gives the same id.
-    blueprint : rerun.blueprint.Blueprint, optional
-        Viewer layout; default :func:`default_blueprint`.
+    blueprint : rerun.blueprint.Blueprint or bool, optional
+        Viewer layout; None or True: :func:`default_blueprint`; False: none in
+        the file (the viewer lays it out itself).
 
     Returns
     -------
@@ -314,7 +344,8 @@ def record_run(
     Raises
     ------
     ValueError
-        If ``model`` does not match the run's ``qpos`` or ``pose_rate_hz`` is not positive.
+        If ``model`` does not match the run's ``qpos``, ``pose_rate_hz`` is not
+        positive, or ``signals`` names a signal the run does not have.
 
     Examples
     --------
@@ -326,6 +357,45 @@ def record_run(
     >>> p.suffix
     '.rrd'
     """
+    chunks, names = run_chunks(result, model, pose_rate_hz=pose_rate_hz, signals=signals)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    if blueprint is None or blueprint is True:
+        blueprint = default_blueprint(names)
+    # No batcher: the chunks are whole already (one per entity and kind), so the same run
+    # gives the same chunks (a time-based batcher merges them differently each time).
+    rec = rr.RecordingStream(app_id, recording_id=recording_id or _recording_id(result),
+                             send_properties=False,
+                             batcher_config=rr.ChunkBatcherConfig.NEVER())
+    rec.set_log_time_enabled(False)
+    rec.set_log_tick_enabled(False)
+    rec.save(str(path), default_blueprint=blueprint or None)
+    try:
+        rr.send_chunks(chunks, recording=rec)
+        rec.flush()
+    finally:
+        rec.disconnect()
+    return path
+
+
+def record_batch_run(result: RunResult, path: str | Path, model: mujoco.MjModel,
+                     run_id: str) -> Path:
+    """A batch run's recording: :func:`record_run` with :data:`BATCH_SIGNALS`, poses at
+    50 Hz, the recording id from ``run_id`` (:func:`recording_id_for`) and no blueprint
+    (``pals view BATCH`` writes one for the runs it opens, side by side)."""
+    return record_run(result, path, model, signals=BATCH_SIGNALS,
+                      recording_id=recording_id_for(run_id), blueprint=False)
+
+
+def run_chunks(
+    result: RunResult,
+    model: mujoco.MjModel,
+    *,
+    pose_rate_hz: float = 50.0,
+    signals: Sequence[str] | None = None,
+) -> tuple[list[Chunk], list[str]]:
+    """The recording of a run as rerun chunks (static shapes, poses, signals), and the
+    names of the signals in it; :func:`record_run` writes them. Arguments as there."""
     s = result.signals
     qpos = np.asarray(s["qpos"])
     if qpos.ndim != 2 or qpos.shape[1] != model.nq:
@@ -334,42 +404,111 @@ def record_run(
         )
     if not (np.isfinite(pose_rate_hz) and pose_rate_hz > 0):
         raise ValueError(f"pose_rate_hz = {pose_rate_hz!r} must be > 0")
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    if signals is not None:
+        unknown = [k for k in signals if k not in s]
+        if unknown:
+            raise ValueError(f"signals {unknown} are not in the run; it has "
+                             f"{', '.join(sorted(k for k in s if k not in _SKIP_SIGNALS))}")
+        wanted = set(signals)
+        s = {k: v for k, v in s.items() if k in wanted or k in _SKIP_SIGNALS}
     names = _plot_signals(s)
-    rec = rr.RecordingStream(app_id, recording_id=recording_id or _recording_id(result),
-                             send_properties=False)
-    rec.set_log_time_enabled(False)
-    rec.set_log_tick_enabled(False)
-    rec.save(str(path), default_blueprint=blueprint or default_blueprint(names))
-    try:
-        _log_static(rec, result, model)
-        _log_poses(rec, s, model, pose_rate_hz)
-        _log_signals(rec, s, names)
-        rec.flush()
-    finally:
-        rec.disconnect()
-    return path
+    chunks = _static_chunks(result, model)
+    chunks += _pose_chunks(s, model, pose_rate_hz)
+    chunks += _signal_chunks(s, names)
+    return chunks, names
 
 
-def _log_static(rec: rr.RecordingStream, result: RunResult, m: mujoco.MjModel) -> None:
-    rec.log("/world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
-    x = np.asarray(result.signals.get("x", [0.0]))
+_StaticColumns = tuple[str, list[rr.ComponentColumn]]
+
+
+def _static_columns(entity: str, archetype: Any) -> _StaticColumns:
+    """An archetype as the columns of one static row (what ``rec.log(entity, archetype,
+    static=True)`` sends)."""
+    return entity, [rr.ComponentColumn(b.component_descriptor(), b,
+                                       lengths=[len(b.as_arrow_array())])
+                    for b in archetype.as_component_batches()]
+
+
+def _static_chunk(entity: str, archetype: Any) -> Chunk:
+    return _chunk(_static_columns(entity, archetype))
+
+
+def _chunk(columns: _StaticColumns) -> Chunk:
+    # Chunks are made fresh for every file, also from cached columns: rerun orders chunks by
+    # their (time-based) ids, so a chunk made earlier would change the file's order.
+    return Chunk.from_columns(columns[0], [], columns[1])
+
+
+def _static_chunks(result: RunResult, m: mujoco.MjModel) -> list[Chunk]:
+    out = [_static_chunk("/world", rr.ViewCoordinates.RIGHT_HAND_Z_UP)]
+    out.append(_static_chunk("/meta", rr.TextDocument(
+        json.dumps(result.meta, indent=2, default=str), media_type="text/markdown")))
+    if _has_heightfield_road(m):
+        return out + _geometry_chunks(m)
+    x = np.asarray(result.signals.get("x", [0.0]))  # the flat ground's quad spans the run
     mesh = road_mesh(m, x_range=(float(np.min(x)) - 10.0, float(np.max(x)) + 10.0))
     if mesh is not None:
-        rec.log("/world/road", mesh, static=True)
-    rec.log("/meta", rr.TextDocument(json.dumps(result.meta, indent=2, default=str),
-                                     media_type="text/markdown"), static=True)
+        out.append(_static_chunk("/world/road", mesh))
+    return out + _geometry_chunks(m)
+
+
+def _has_heightfield_road(m: mujoco.MjModel) -> bool:
+    gid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "road")
+    return gid >= 0 and m.geom_type[gid] == mujoco.mjtGeom.mjGEOM_HFIELD
+
+
+_SERIES_CACHE: dict[tuple[str, tuple[str, ...]], _StaticColumns] = {}
+_GEOMETRY_CACHE: OrderedDict[str, list[_StaticColumns]] = OrderedDict()
+_GEOMETRY_CACHE_SIZE = 8
+
+
+def _geometry_digest(m: mujoco.MjModel) -> str:
+    """SHA-256 over everything the static geometry is drawn from."""
+    h = hashlib.sha256(bytes(m.names))
+    for a in (m.geom_type, m.geom_size, m.geom_pos, m.geom_quat, m.geom_rgba, m.geom_matid,
+              m.geom_bodyid, m.geom_dataid, m.mat_rgba, m.body_parentid, m.hfield_size,
+              m.hfield_nrow, m.hfield_ncol, m.hfield_adr, m.hfield_data, m.tendon_rgba,
+              m.tendon_matid, m.tendon_width):
+        h.update(np.ascontiguousarray(a).tobytes())
+    return h.hexdigest()
+
+
+def _geometry_chunks(m: mujoco.MjModel) -> list[Chunk]:
+    """Static chunks of the car's shapes, the tendons' style and a heightfield road.
+
+    They depend on the model only, and building them (rerun archetypes, ~30 small
+    chunks) is a good part of a short recording's cost, so a process keeps the last
+    few models' columns (a batch worker records many runs of the same few models).
+    """
+    key = _geometry_digest(m)
+    hit = _GEOMETRY_CACHE.get(key)
+    if hit is not None:
+        _GEOMETRY_CACHE.move_to_end(key)
+        return [_chunk(c) for c in hit]
+    out = []
+    if _has_heightfield_road(m):
+        mesh = road_mesh(m)
+        if mesh is not None:
+            out.append(_static_columns("/world/road", mesh))
     for g in range(m.ngeom):
         b = int(m.geom_bodyid[g])
         if b == 0:
-            continue  # world geoms: the road, drawn as a mesh above
+            continue  # world geoms: the road, drawn as a mesh
         shape = _geom_shape(m, g)
         if shape is None:
             continue
         body = _name(m, mujoco.mjtObj.mjOBJ_BODY, b, "body_")
-        rec.log(geom_entity(body, _name(m, mujoco.mjtObj.mjOBJ_GEOM, g, "geom_")), shape,
-                static=True)
+        out.append(_static_columns(geom_entity(body, _name(m, mujoco.mjtObj.mjOBJ_GEOM, g,
+                                                         "geom_")), shape))
+    for t, _sites in _drawn_tendons(m):
+        color = _rgba(m.tendon_rgba[t], int(m.tendon_matid[t]), m.mat_rgba)
+        out.append(_static_columns(
+            tendon_entity(_name(m, mujoco.mjtObj.mjOBJ_TENDON, t, "tendon_")),
+            rr.LineStrips3D.from_fields(radii=[float(m.tendon_width[t])], colors=[color])))
+    _GEOMETRY_CACHE[key] = out
+    while len(_GEOMETRY_CACHE) > _GEOMETRY_CACHE_SIZE:
+        _GEOMETRY_CACHE.popitem(last=False)
+    return [_chunk(c) for c in out]
 
 
 def _moving_bodies(m: mujoco.MjModel) -> list[int]:
@@ -382,59 +521,80 @@ def _tendon_sites(m: mujoco.MjModel, t: int) -> list[int]:
             if m.wrap_type[j] == mujoco.mjtWrap.mjWRAP_SITE]
 
 
-def _log_poses(rec: rr.RecordingStream, s: Mapping[str, np.ndarray], m: mujoco.MjModel,
-               pose_rate_hz: float) -> None:
+def _drawn_tendons(m: mujoco.MjModel) -> list[tuple[int, list[int]]]:
+    """Tendons through at least two sites, with their sites (drawn as line strips)."""
+    tendons = [(t, _tendon_sites(m, t)) for t in range(m.ntendon)]
+    return [(t, sites) for t, sites in tendons if len(sites) >= 2]
+
+
+def _time_column(t: np.ndarray) -> rr.TimeColumn:
+    """``sim_time`` as a duration in whole nanoseconds, rounded (not truncated)."""
+    ns = np.round(np.asarray(t, dtype=float) * 1e9).astype(np.int64)
+    return rr.TimeColumn(TIMELINE, duration=ns.astype("timedelta64[ns]"))
+
+
+def _pose_chunks(s: Mapping[str, np.ndarray], m: mujoco.MjModel,
+                 pose_rate_hz: float) -> list[Chunk]:
     t_pose = np.asarray(s["t_pose"], dtype=float)
     dt = float(np.median(np.diff(t_pose))) if len(t_pose) > 1 else 1.0
     stride = max(1, int(round(1.0 / (pose_rate_hz * dt))))
     idx = np.arange(0, len(t_pose), stride)
-    bodies = _moving_bodies(m)
-    tendons = [(t, _tendon_sites(m, t)) for t in range(m.ntendon)]
-    tendons = [(t, sites) for t, sites in tendons if len(sites) >= 2]
-    pos = np.empty((len(idx), len(bodies), 3))
-    quat = np.empty((len(idx), len(bodies), 4))
-    strips = [np.empty((len(idx), len(sites), 3)) for _, sites in tendons]
-    replay = PoseReplay(m, s)
-    for k, i in enumerate(idx):
-        d = replay.set_index(int(i))
-        pos[k] = d.xpos[bodies]
-        quat[k] = d.xquat[bodies]
-        for j, (_, sites) in enumerate(tendons):
-            strips[j][k] = d.site_xpos[sites]
-    times = rr.TimeColumn(TIMELINE, duration=t_pose[idx])
-    for j, b in enumerate(bodies):
-        rec.send_columns(
-            body_entity(_name(m, mujoco.mjtObj.mjOBJ_BODY, b, "body_")),
-            indexes=[times],
-            columns=rr.Transform3D.columns(translation=pos[:, j], quaternion=_xyzw(quat[:, j])),
-        )
-    for j, (t, _sites) in enumerate(tendons):
+    tendons = _drawn_tendons(m)
+    xpos, xquat, site = PoseReplay(m, s).frames(idx)
+    times = _time_column(t_pose[idx])
+    q_xyzw = _xyzw(xquat)
+    out = []
+    # Columns from the component batches directly: Transform3D.columns() validates and
+    # converts every argument of the archetype, at ~0.5 ms a body.
+    d_trans = rr.Transform3D.descriptor_translation()
+    d_quat = rr.Transform3D.descriptor_quaternion()
+    for b in _moving_bodies(m):
+        out.append(Chunk.from_columns(
+            body_entity(_name(m, mujoco.mjtObj.mjOBJ_BODY, b, "body_")), [times],
+            [rr.ComponentColumn(d_trans, rr.components.Translation3DBatch(xpos[:, b])),
+             rr.ComponentColumn(d_quat, rr.components.RotationQuatBatch(q_xyzw[:, b]))]))
+    for t, sites in tendons:
         entity = tendon_entity(_name(m, mujoco.mjtObj.mjOBJ_TENDON, t, "tendon_"))
-        color = _rgba(m.tendon_rgba[t], int(m.tendon_matid[t]), m.mat_rgba)
-        rec.log(entity, rr.LineStrips3D.from_fields(radii=[float(m.tendon_width[t])],
-                                                    colors=[color]), static=True)
-        rec.send_columns(
-            entity,
-            indexes=[times],
-            columns=rr.LineStrips3D.columns(strips=strips[j]),  # (n, k, 3): numpy fast path
-        )
+        out.append(Chunk.from_columns(entity, [times], [_strips_column(site[:, sites])]))
+    return out
 
 
-def _log_signals(rec: rr.RecordingStream, s: Mapping[str, np.ndarray],
-                 names: list[str]) -> None:
-    times = rr.TimeColumn(TIMELINE, duration=np.asarray(s["t"], dtype=float))
+def _strips_column(points: np.ndarray) -> rr.ComponentColumn:
+    """A LineStrips3D ``strips`` column of one strip per row from (n, k, 3) points, built
+    as Arrow arrays: ``LineStrips3D.columns`` walks the strips in Python (~0.1 ms a row)."""
+    n, k, _ = points.shape
+    flat = pa.array(np.ascontiguousarray(points, dtype=np.float32).ravel())
+    vec3 = pa.FixedSizeListArray.from_arrays(flat, type=_VEC3_TYPE)
+    strips = pa.ListArray.from_arrays(pa.array(np.arange(0, n * k + 1, k, dtype=np.int32)),
+                                      vec3, type=rr.components.LineStrip3DBatch._ARROW_DATATYPE)
+    return rr.ComponentColumn(rr.LineStrips3D.descriptor_strips(),
+                              rr.components.LineStrip3DBatch(strips))
+
+
+def _signal_chunks(s: Mapping[str, np.ndarray], names: list[str]) -> list[Chunk]:
+    times = _time_column(s["t"])
+    n = len(s["t"])
+    descriptor = rr.Scalars.descriptor_scalars()
+    offsets: dict[int, np.ndarray] = {}  # one offsets array per row width, shared by signals
+    out = []
     for k in names:
         a = np.asarray(s[k], dtype=float)
-        entity = signal_entity(k)
-        if a.ndim == 1:
-            rec.log(entity, rr.SeriesLines(names=[k]), static=True)
-            rec.send_columns(entity, indexes=[times], columns=rr.Scalars.columns(scalars=a))
+        width = 1 if a.ndim == 1 else a.shape[1]
+        if width not in offsets:
+            offsets[width] = np.arange(0, n * width + 1, width, dtype=np.int32)
+        if width == 1:
+            series = [k]
         else:
-            width = a.shape[1]
             labels = list(CORNERS) if width == 4 else [str(i) for i in range(width)]
-            rec.log(entity, rr.SeriesLines(names=[f"{k} {c}" for c in labels]), static=True)
-            rec.send_columns(
-                entity,
-                indexes=[times],
-                columns=rr.Scalars.columns(scalars=a.ravel()).partition([width] * a.shape[0]),
-            )
+            series = [f"{k} {c}" for c in labels]
+        entity = signal_entity(k)
+        key = (entity, tuple(series))
+        if key not in _SERIES_CACHE:  # the same few names in every recording
+            _SERIES_CACHE[key] = _static_columns(entity, rr.SeriesLines(names=series))
+        out.append(_chunk(_SERIES_CACHE[key]))
+        # The column from the flat values and shared offsets: Scalars.columns(...)
+        # .partition([w] * n) spends ~2 ms a signal building the lengths list.
+        column = rr.ComponentColumn(descriptor, rr.components.ScalarBatch(a.ravel()),
+                                    offsets=offsets[width])
+        out.append(Chunk.from_columns(entity, [times], [column]))
+    return out

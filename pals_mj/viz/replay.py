@@ -52,6 +52,29 @@ class PoseReplay:
         mujoco.mj_kinematics(self.model, d)
         return d
 
+    def frames(self, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """World frames at the saved poses ``idx``: body positions (n, nbody, 3), body
+        quaternions (w, x, y, z; n, nbody, 4) and site positions (n, nsite, 3).
+
+        One ``mj_kinematics`` a pose, copying whole arrays (the caller picks bodies and
+        sites afterwards in one indexing each: picking them per pose and per tendon was
+        most of a recording's Python time). MuJoCo has no batched kinematics, and a numpy
+        version of its recursion over all poses measured slower than this loop.
+        """
+        m, d = self.model, self.data
+        idx = np.asarray(idx, dtype=int)
+        n = len(idx)
+        xpos = np.empty((n, m.nbody, 3))
+        xquat = np.empty((n, m.nbody, 4))
+        site = np.empty((n, m.nsite, 3))
+        for k, i in enumerate(idx):
+            d.qpos[:] = self.q[i]
+            mujoco.mj_kinematics(m, d)
+            xpos[k] = d.xpos
+            xquat[k] = d.xquat
+            site[k] = d.site_xpos
+        return xpos, xquat, site
+
     def set(self, t: float) -> mujoco.MjData:
         """The pose at time ``t`` (interpolated), with frames, CoMs and tendons."""
         i = int(np.clip(np.searchsorted(self.t, t) - 1, 0, len(self.t) - 2)) if len(
