@@ -10,6 +10,7 @@ import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from pals_mj.interface import Controller
 from pals_mj.sim.config import SimConfig
@@ -24,7 +25,11 @@ from pals_mj.vehicle.params import (
     check_range,
 )
 
-__all__ = ["Scenario", "ROAD_KINDS", "ROAD_COHERENCE", "MANOEUVRES", "run_scenario"]
+if TYPE_CHECKING:
+    from pals_mj.sim.loop import Simulation
+
+__all__ = ["Scenario", "ROAD_KINDS", "ROAD_COHERENCE", "MANOEUVRES", "run_scenario",
+           "build_simulation"]
 
 ROAD_KINDS = ("flat", "bump", "iso8608")
 #: Left/right track models of the ISO 8608 road (docs/roads.md).
@@ -177,6 +182,30 @@ def road_track_m(vp: VehicleParams | None = None) -> float:
     return 0.5 * (vp.front.track_m + vp.rear.track_m)
 
 
+def build_simulation(
+    scenario: Scenario,
+    controller: Controller | str | None = None,
+    *,
+    vehicle: VehicleParams | None = None,
+    controller_dir: str | Path | None = None,
+    config_overrides: dict | None = None,
+) -> Simulation:
+    """The :class:`~pals_mj.sim.loop.Simulation` of a scenario, not run yet (arguments as
+    :func:`run_scenario`); its ``model`` is what a recording of the run draws."""
+    from pals_mj.drivers.manoeuvres import manoeuvre_driver
+    from pals_mj.sim.loop import Simulation
+
+    if controller is None or isinstance(controller, str):
+        from pals_mj.controllers.runtime.registry import make_controller
+
+        controller = make_controller(controller or scenario.controller,
+                                     controller_dir=controller_dir)
+    vp = scenario.vehicle(vehicle)
+    cfg = scenario.sim_config(**(config_overrides or {}))
+    return Simulation(vp, controller, cfg, heightfield=scenario.heightfield(),
+                      driver=manoeuvre_driver(scenario, vp, cfg.driver))
+
+
 def run_scenario(
     scenario: Scenario,
     controller: Controller | str | None = None,
@@ -204,16 +233,6 @@ def run_scenario(
     config_overrides : dict, optional
         Fields of :class:`~pals_mj.sim.config.SimConfig` to override.
     """
-    from pals_mj.drivers.manoeuvres import manoeuvre_driver
-    from pals_mj.sim.loop import Simulation
-
-    if controller is None or isinstance(controller, str):
-        from pals_mj.controllers.runtime.registry import make_controller
-
-        controller = make_controller(controller or scenario.controller,
-                                     controller_dir=controller_dir)
-    vp = scenario.vehicle(vehicle)
-    cfg = scenario.sim_config(**(config_overrides or {}))
-    sim = Simulation(vp, controller, cfg, heightfield=scenario.heightfield(),
-                     driver=manoeuvre_driver(scenario, vp, cfg.driver))
+    sim = build_simulation(scenario, controller, vehicle=vehicle, controller_dir=controller_dir,
+                           config_overrides=config_overrides)
     return sim.run(progress=progress)

@@ -109,7 +109,7 @@ def _write_batch_json(out: Path, spec: BatchSpec, run_ids: list[str], code: str,
 def run_batch(spec: BatchSpec, batch_dir: str | Path, executor: Executor, *,
               retry_failed: bool = False, mat: bool = False, timeseries: bool = True,
               executor_name: str = "", progress: Callable | None = None,
-              parquet: bool = True) -> BatchResult:
+              parquet: bool = True, record: bool = False) -> BatchResult:
     """Run every unfinished run of ``spec`` on ``executor``; write the batch table.
 
     Parameters
@@ -124,6 +124,9 @@ def run_batch(spec: BatchSpec, batch_dir: str | Path, executor: Executor, *,
         Run failed and diverged runs again (default: they are finished runs).
     mat, timeseries : bool
         Also write ``timeseries.mat`` per run; write ``timeseries.npz`` at all.
+    record : bool
+        Write ``recording.rrd`` for every run (default: the runs whose spec group sets
+        ``record``). A finished 'ok' run without the recording asked for runs again.
     progress : callable, optional
         ``progress(label, status, wall_s)`` per finished run; default a
         :class:`Progress` line on stderr.
@@ -137,7 +140,7 @@ def run_batch(spec: BatchSpec, batch_dir: str | Path, executor: Executor, *,
     res = BatchResult(batch_dir=out, run_ids=run_ids)
     todo = []
     for rid, run in zip(run_ids, spec.runs, strict=True):
-        st = store.finished(out, rid)
+        st = store.finished(out, rid, recording=record or run.record)
         if st == "ok" or (st is not None and not retry_failed):
             res.skipped.append(rid)
         else:
@@ -148,8 +151,8 @@ def run_batch(spec: BatchSpec, batch_dir: str | Path, executor: Executor, *,
     prog = progress or Progress(len(todo))
     t0 = time.perf_counter()
     futures = {executor.submit(execute_run, task_for(run, rid, out, code, mat=mat,
-                                                     timeseries=timeseries)): (rid, run)
-               for rid, run in todo}
+                                                     timeseries=timeseries, record=record)):
+               (rid, run) for rid, run in todo}
     for fut in as_completed(futures):
         rid, run = futures[fut]
         try:

@@ -32,8 +32,8 @@ _HINTS = {f.name: f.type for f in dataclasses.fields(Scenario)}
 #: Keys of a run that are not Scenario fields: run_scenario's controller folder, and the
 #: table of vehicle-parameter overrides (pals_mj.batch.vehicle).
 RUN_KEYS = ("controller_dir", "vehicle")
-_TOP_KEYS = ("name", "description", "defaults", "group", "sim")
-_GROUP_KEYS = ("name", "sweep", "sim", "random")
+_TOP_KEYS = ("name", "description", "defaults", "group", "sim", "record")
+_GROUP_KEYS = ("name", "sweep", "sim", "random", "record")
 #: Distributions of a [group.random] table: name -> (number of parameters, sampler).
 _DISTRIBUTIONS = ("uniform", "integers", "choice")
 _VEH = "vehicle."
@@ -76,6 +76,9 @@ class RunSpec:
     """Vehicle-parameter overrides, path -> value (:mod:`pals_mj.batch.vehicle`)."""
     draw: int | None = None
     """Index of the Monte-Carlo draw ([group.random]) the run's random values come from."""
+    record: bool = False
+    """Write a rerun recording of the run (``record`` in the spec). Not part of the run's
+    configuration or id: a recording is an extra output of the same result."""
 
     def config(self) -> dict:
         """The run's full configuration (JSON-able), the input of its hash."""
@@ -325,6 +328,7 @@ def parse_spec(data: dict, *, text: str | None = None, base_dir: str | Path | No
     defaults_in = _flat(_check_keys(data.get("defaults", {}), allowed, "defaults", "field"))
     defaults = {k: _coerce(v, k, f"defaults.{k}") for k, v in defaults_in.items()}
     top_sim = _check_sim(data.get("sim", {}), "sim")
+    top_record = _check_bool(data.get("record", False), "record")
     groups = data.get("group")
     if not isinstance(groups, list) or not groups:
         raise SpecError("group: the spec needs at least one [[group]] table")
@@ -357,6 +361,7 @@ def parse_spec(data: dict, *, text: str | None = None, base_dir: str | Path | No
                          for i, v in enumerate(values)])
         sim = {**top_sim, **_check_sim(g.get("sim", {}), f"{loc}: sim")}
         draws = _draws(g.get("random"), f"{loc}: random", set(fixed) | set(sweep))
+        record = _check_bool(g.get("record", top_record), f"{loc}: record")
         for combo, (di, draw) in itertools.product(
                 itertools.product(*axes) if axes else [()], draws):
             kw = {**defaults, **fixed}
@@ -395,7 +400,7 @@ def parse_spec(data: dict, *, text: str | None = None, base_dir: str | Path | No
             cloc = origin.get("controller", "controller")
             _check_controller(sc.controller, cdir, f"{loc}: {cloc}")
             run = RunSpec(group=gname, scenario=sc, controller_dir=cdir, sim=sim, vehicle=veh,
-                          draw=di)
+                          draw=di, record=record)
             key = json.dumps(run.config(), sort_keys=True)
             if key in seen:
                 raise SpecError(f"{loc}: the run {_describe(sc)} is also in {seen[key]}")
@@ -403,6 +408,12 @@ def parse_spec(data: dict, *, text: str | None = None, base_dir: str | Path | No
             runs.append(run)
     return BatchSpec(name=name, description=description, runs=tuple(runs), source=data,
                      text=text)
+
+
+def _check_bool(value: Any, loc: str) -> bool:
+    if not isinstance(value, bool):
+        raise SpecError(f"{loc} = {value!r}: must be true or false")
+    return value
 
 
 def _draws(table: Any, loc: str, taken: set) -> list[tuple[int | None, dict]]:

@@ -8,6 +8,7 @@ batch table.
       runs/<run_id>/                 one run, staged and renamed into place (pals_mj.outputs):
           timeseries.npz             signals in the format of docs/outputs.md
           timeseries.mat             the same for MATLAB (optional)
+          recording.rrd              rerun recording (optional: spec ``record``, --record)
           metrics.json               pals run's summary
           row.json                   the run's row of the table
           run.json                   scenario, run id, code version, status, wall time
@@ -20,16 +21,19 @@ from __future__ import annotations
 import csv
 import json
 import math
+import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 
 from pals_mj.outputs import COMPLETE_MARKER, atomic_file, staged_dir
 
-__all__ = ["RUNS_DIR", "run_path", "finished", "read_row", "read_run_json", "write_run",
-           "write_table", "read_table", "save_mat", "TABLE_FILES"]
+__all__ = ["RUNS_DIR", "RECORDING_FILE", "run_path", "finished", "recording_path", "read_row",
+           "read_run_json", "write_run", "write_table", "read_table", "save_mat", "TABLE_FILES"]
 
 RUNS_DIR = "runs"
+RECORDING_FILE = "recording.rrd"
 TABLE_FILES = ("table.csv", "table.parquet", "table.mat")
 
 
@@ -37,16 +41,29 @@ def run_path(batch_dir: str | Path, run_id: str) -> Path:
     return Path(batch_dir) / RUNS_DIR / run_id
 
 
-def finished(batch_dir: str | Path, run_id: str) -> str | None:
+def recording_path(batch_dir: str | Path, run_id: str) -> Path:
+    return run_path(batch_dir, run_id) / RECORDING_FILE
+
+
+def finished(batch_dir: str | Path, run_id: str, *, recording: bool = False) -> str | None:
     """The status of a finished run ('ok', 'failed', 'diverged'), or None if it has no
-    complete folder (never run, or interrupted: only COMPLETE folders count)."""
+    complete folder (never run, or interrupted: only COMPLETE folders count).
+
+    ``recording``: the run is also asked for its recording, so an 'ok' run without
+    ``recording.rrd`` in its complete folder is not finished (it runs again and its
+    folder is rewritten whole, recording included; failed and diverged runs have no
+    result to record and stay finished).
+    """
     p = run_path(batch_dir, run_id)
     if not (p / COMPLETE_MARKER).is_file():
         return None
     try:
-        return json.loads((p / "run.json").read_text())["status"]
+        status = json.loads((p / "run.json").read_text())["status"]
     except (OSError, ValueError, KeyError):
         return None
+    if recording and status == "ok" and not (p / RECORDING_FILE).is_file():
+        return None
+    return status
 
 
 def read_row(batch_dir: str | Path, run_id: str) -> dict:
@@ -74,10 +91,26 @@ def _json_default(o):
 
 def write_run(batch_dir: str | Path, run_id: str, *, row: dict, run_json: dict,
               signals: dict | None = None, metrics: dict | None = None,
-              mat: bool = False) -> Path:
-    """Write one run folder whole (staged, renamed into place; replaces an older one)."""
+              mat: bool = False, recording: Callable[[Path], object] | None = None) -> Path:
+    """Write one run folder whole (staged, renamed into place; replaces an older one).
+
+    ``recording(path)`` writes the run's recording into the staging folder, so it lands
+    with the other files or not at all; its wall time goes to run.json
+    (``recording_s``), and an error is recorded there (``recording_error``) without
+    failing the run (the file is then absent, and a batch asking for recordings runs
+    the run again).
+    """
     target = run_path(batch_dir, run_id)
     with staged_dir(target, replace=True) as tmp:
+        if recording is not None:
+            t0 = time.perf_counter()
+            try:
+                recording(tmp / RECORDING_FILE)
+            except Exception as e:  # noqa: BLE001 - the run's result stands without it
+                (tmp / RECORDING_FILE).unlink(missing_ok=True)
+                run_json = {**run_json, "recording_error": f"{type(e).__name__}: {e}"}
+            else:
+                run_json = {**run_json, "recording_s": time.perf_counter() - t0}
         if signals is not None:
             # Uncompressed: ride signals compress by < 10 % and deflate costs ~0.5 s a run.
             np.savez(tmp / "timeseries.npz", **signals)

@@ -14,18 +14,25 @@ import traceback
 __all__ = ["execute_run", "prepare_worker", "Task"]
 
 _READY = {"done": False}
+#: Compiled models a worker keeps (pals_mj.vehicle.model.set_model_memo): the Section IV
+#: spec has 10 payload x road combinations, the Monte-Carlo spec 20 draws a scheme.
+WORKER_MODEL_MEMO = 32
 
 
 def prepare_worker() -> None:
     """Once per process: one BLAS thread (two workers on two cores, and the same
-    arithmetic whatever the pool), the imports and the compiled numba kernels
-    loaded by a short warm-up run, so that no run pays them."""
+    arithmetic whatever the pool), the model memo (a payload and road is compiled
+    once per process), the imports and the compiled numba kernels loaded by a short
+    warm-up run, so that no run pays them."""
     if _READY["done"]:
         return
     from threadpoolctl import threadpool_limits
 
     threadpool_limits(1)
     from pals_mj.scenario import Scenario, run_scenario
+    from pals_mj.vehicle.model import set_model_memo
+
+    set_model_memo(WORKER_MODEL_MEMO)
 
     run_scenario(Scenario(road="flat", duration_s=0.01), "passive",
                  config_overrides={"settle_s": 0.01})
@@ -34,7 +41,7 @@ def prepare_worker() -> None:
 
 Task = dict
 """A run as plain data: run_id, group, scenario (fields), controller_dir, sim, vehicle,
-batch_dir, code_version, mat, timeseries."""
+batch_dir, code_version, mat, timeseries, record."""
 
 
 def scenario_row(task: Task) -> dict:
@@ -60,7 +67,7 @@ def execute_run(task: Task) -> dict:
     from pals_mj.batch.spec import scenario_from_dict
     from pals_mj.batch.store import write_run
     from pals_mj.batch.vehicle import apply_overrides
-    from pals_mj.scenario import run_scenario
+    from pals_mj.scenario import build_simulation
     from pals_mj.sim.guard import SimulationDiverged
 
     prepare_worker()
@@ -71,7 +78,7 @@ def execute_run(task: Task) -> dict:
                 "sim": task["sim"], "vehicle": task.get("vehicle", {}),
                 "code_version": task["code_version"],
                 "worker_pid": os.getpid()}
-    signals = metrics = None
+    signals = metrics = recording = None
     try:
         here = code_version()
         if here != task["code_version"]:
@@ -79,8 +86,9 @@ def execute_run(task: Task) -> dict:
                                f"{task['code_version']}: install the same pals-mj everywhere")
         sc = scenario_from_dict(task["scenario"])
         base = apply_overrides(task["vehicle"]) if task.get("vehicle") else None
-        result = run_scenario(sc, vehicle=base, controller_dir=task["controller_dir"],
-                              config_overrides=task["sim"] or None)
+        sim = build_simulation(sc, vehicle=base, controller_dir=task["controller_dir"],
+                               config_overrides=task["sim"] or None)
+        result = sim.run()
         vp = sc.vehicle(base)
         signals = result.signals
         metrics = summary(signals)
@@ -88,6 +96,8 @@ def execute_run(task: Task) -> dict:
         row.update(run_metrics(signals, torque_limit_Nm=vp.actuator.peak_torque_Nm))
         row.update(manoeuvre_metrics(signals, sc, torque_limit_Nm=vp.actuator.peak_torque_Nm))
         run_json.update(meta=result.meta)
+        if task.get("record"):
+            recording = _recorder(result, sim.model, task["run_id"])
     except SimulationDiverged as e:
         row.update(status="diverged", error=str(e))
         run_json.update(divergence={"t": e.t, "reason": e.reason, "state": e.state})
@@ -98,18 +108,27 @@ def execute_run(task: Task) -> dict:
     run_json.update(status=row["status"], error=row["error"], wall_s=wall)
     write_run(task["batch_dir"], task["run_id"], row=row, run_json=run_json,
               signals=signals if task.get("timeseries", True) else None, metrics=metrics,
-              mat=task.get("mat", False))
+              mat=task.get("mat", False), recording=recording)
     return {"run_id": task["run_id"], "status": row["status"], "error": row["error"],
             "wall_s": wall}
 
 
+def _recorder(result, model, run_id: str):
+    """``write(path)``: the run's recording (pals_mj.viz.recording.record_batch_run)."""
+    def write(path):
+        from pals_mj.viz.recording import record_batch_run
+
+        return record_batch_run(result, path, model, run_id)
+    return write
+
+
 def task_for(run, run_id: str, batch_dir, code: str, *, mat: bool = False,
-             timeseries: bool = True) -> Task:
+             timeseries: bool = True, record: bool = False) -> Task:
     return {
         "run_id": run_id, "group": run.group,
         "scenario": dataclasses.asdict(run.scenario), "controller_dir": run.controller_dir,
         "sim": dict(run.sim), "vehicle": dict(run.vehicle), "draw": run.draw,
         "batch_dir": str(batch_dir),
         "code_version": code,
-        "mat": mat, "timeseries": timeseries,
+        "mat": mat, "timeseries": timeseries, "record": record or run.record,
     }

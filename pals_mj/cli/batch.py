@@ -37,6 +37,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--mat", action="store_true", help="also write timeseries.mat per run")
     p.add_argument("--no-timeseries", action="store_true",
                    help="do not keep the per-run timeseries.npz (metrics only)")
+    p.add_argument("--record", action="store_true",
+                   help="write a rerun recording (recording.rrd) in every run folder "
+                   "(default: the groups whose spec sets record = true); `pals view BATCH` "
+                   "opens them side by side")
     p.add_argument("--dry-run", action="store_true",
                    help="validate the spec and list its runs and their state; run nothing")
     p.add_argument("--quiet", action="store_true", help="no per-run progress lines")
@@ -82,7 +86,7 @@ def main(args: argparse.Namespace) -> int:
         code = code_version()
         for r in spec.runs:
             rid = r.run_id(code)
-            st = store.finished(out, rid) or "to run"
+            st = store.finished(out, rid, recording=args.record or r.record) or "to run"
             sc = r.scenario
             print(f"{rid}  {st:8s} {r.group}: {sc.controller} {sc.road} {sc.speed_kmh:g} km/h "
                   f"{sc.sprung_mass_kg:g} kg")
@@ -94,7 +98,7 @@ def main(args: argparse.Namespace) -> int:
         with make_executor(kind, workers, args.scheduler) as ex:
             res = run_batch(spec, out, ex, retry_failed=args.retry_failed, mat=args.mat,
                             timeseries=not args.no_timeseries, executor_name=desc,
-                            progress=progress)
+                            progress=progress, record=args.record)
     except KeyboardInterrupt:
         print(f"pals batch: interrupted; finished runs are kept in {out}, rerun to resume",
               file=sys.stderr)

@@ -1,8 +1,13 @@
-"""``pals view FILE.rrd``: open a rerun recording in the viewer bundled with rerun-sdk.
+"""``pals view FILE.rrd | BATCH``: open a rerun recording in the viewer bundled with rerun-sdk.
 
 On a desktop this starts the native viewer. On a machine without a display it
 says what to do instead (copy the file to a desktop, or ``--web`` to serve the
 web viewer over HTTP) and exits with status 3, without a stack trace.
+
+A batch folder (``pals batch --record``) opens its recorded runs side by side,
+one column per run (``--runs ID|KEY=VALUE ...`` chooses them;
+:mod:`pals_mj.viz.batch_view`); ``--save FILE.rrd`` writes that combined
+recording instead of opening it (headless use).
 """
 
 from __future__ import annotations
@@ -22,7 +27,16 @@ EXIT_NO_VIEWER = 3
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """Arguments of ``pals view``."""
-    p.add_argument("file", metavar="FILE.rrd", help="a recording written by `pals run --rerun`")
+    p.add_argument("file", metavar="FILE.rrd|BATCH",
+                   help="a recording written by `pals run --rerun`, or a batch folder whose "
+                   "runs were recorded (`pals batch --record`)")
+    p.add_argument("--runs", nargs="+", default=None, metavar="ID|KEY=VALUE",
+                   help="batch: the runs to show side by side: run ids (or unique prefixes "
+                   "of 4+ digits) or filters such as controller=hinf, "
+                   "group=bump,sprung_mass_kg=2700 (default: every recorded run, up to 8)")
+    p.add_argument("--save", default=None, metavar="FILE.rrd",
+                   help="batch: write the side-by-side recording to FILE.rrd and exit "
+                   "(no viewer)")
     p.add_argument("--web", action="store_true",
                    help="serve the web viewer over HTTP instead (works without a display)")
     p.add_argument("--web-port", type=int, default=9090, help="HTTP port of --web (default 9090)")
@@ -75,9 +89,60 @@ def _check_file(path: Path) -> str | None:
     return None
 
 
+def _batch_recording(batch: Path, runs: list[str] | None, out: Path, *,
+                     saved: bool) -> str | None:
+    """Write the side-by-side recording of ``batch`` to ``out``; an error message or None."""
+    from pals_mj.viz.batch_view import BatchViewError, select_runs, write_side_by_side
+
+    try:
+        chosen = select_runs(batch, runs)
+        write_side_by_side(chosen, out)
+    except BatchViewError as e:
+        return str(e)
+    print(f"pals view: {len(chosen)} runs side by side" + (f" -> {out}" if saved else ""),
+          file=sys.stderr)
+    for r in chosen:
+        print(f"  {r.run_id}  {r.label}", file=sys.stderr)
+    return None
+
+
 def main(args: argparse.Namespace) -> int:
     """Run ``pals view``; returns the exit status."""
     path = Path(args.file)
+    if path.is_dir():
+        return _main_batch(path, args)
+    if args.runs or args.save:
+        _err(f"{path}: --runs and --save take a batch folder (a directory with batch.json)")
+        return EXIT_BAD_FILE
+    return _open(path, args)
+
+
+def _main_batch(batch: Path, args: argparse.Namespace) -> int:
+    if args.save:
+        problem = _batch_recording(batch, args.runs, Path(args.save), saved=True)
+        if problem:
+            _err(problem)
+            return EXIT_BAD_FILE
+        return 0
+    if not (args.web or args.print_command or has_display()):
+        _err(f"no display here (neither DISPLAY nor WAYLAND_DISPLAY is set). Either write the "
+             f"side-by-side recording and open it on a desktop:\n"
+             f"  pals view {batch} --save side_by_side.rrd [--runs ...]\n"
+             f"or serve the web viewer from here: pals view {batch} --web [--runs ...]")
+        return EXIT_NO_VIEWER
+    import tempfile
+
+    with tempfile.TemporaryDirectory(prefix="pals-view-") as d:
+        out = Path(d) / "side_by_side.rrd"
+        problem = _batch_recording(batch, args.runs, out, saved=False)
+        if problem:
+            _err(problem)
+            return EXIT_BAD_FILE
+        return _open(out, args)
+
+
+def _open(path: Path, args: argparse.Namespace) -> int:
+    """Open one recording file in the viewer (or say why not)."""
     problem = _check_file(path)
     if problem:
         _err(problem)

@@ -5,10 +5,19 @@ default parameters) is at M_nom. Payload is applied through ``mujoco.MjSpec``:
 it sits at the sprung-mass centre, so the CoM does not move, and the chassis
 inertia scales with the sprung mass (radii of gyration kept) — the same rule
 the linear model's mass uncertainty uses (docs/model.md).
+
+A process can keep the models it compiled (:func:`set_model_memo`; every batch
+worker does): :func:`load_model` then compiles a parameter set and road once and
+hands out copies (``mj_copyModel``, ~1 ms against 20-45 ms a compile), keyed on
+everything the model is built from: the whole :class:`VehicleParams` (frozen, compared
+field by field) and the heightfield's shape, size, position and elevations.
 """
 
 from __future__ import annotations
 
+import copy
+import hashlib
+from collections import OrderedDict
 from importlib import resources
 from pathlib import Path
 
@@ -19,7 +28,8 @@ from pals_mj.vehicle import names
 from pals_mj.vehicle.mjcf import build_mjcf
 from pals_mj.vehicle.params import VehicleParams
 
-__all__ = ["asset_path", "car_spec", "scene_spec", "load_model", "apply_payload"]
+__all__ = ["asset_path", "car_spec", "scene_spec", "load_model", "apply_payload",
+           "set_model_memo", "model_memo_stats"]
 
 
 def asset_path(name: str) -> Path:
@@ -83,6 +93,57 @@ def scene_spec(vp: VehicleParams | None = None, heightfield=None) -> mujoco.MjSp
     return spec
 
 
+_MEMO: OrderedDict[tuple, mujoco.MjModel] = OrderedDict()
+_MEMO_STATE = {"size": 0, "hits": 0, "misses": 0}
+
+
+def set_model_memo(size: int) -> None:
+    """Keep up to ``size`` compiled models in this process (least recently used dropped);
+    0 turns the memo off and empties it. Off by default; batch workers turn it on."""
+    if isinstance(size, bool) or not isinstance(size, int) or size < 0:
+        raise ValueError(f"size = {size!r} must be an integer >= 0")
+    _MEMO_STATE.update(size=size, hits=0, misses=0)
+    while len(_MEMO) > size:
+        _MEMO.popitem(last=False)
+
+
+def model_memo_stats() -> dict[str, int]:
+    """``{"size", "models", "hits", "misses"}`` of this process's model memo."""
+    return {"size": _MEMO_STATE["size"], "models": len(_MEMO), "hits": _MEMO_STATE["hits"],
+            "misses": _MEMO_STATE["misses"]}
+
+
+def _model_key(vp: VehicleParams, heightfield) -> tuple:
+    """Everything :func:`scene_spec` reads: the parameter set (hashable, compared exactly,
+    every field) and the road heightfield's geometry and data (by SHA-256)."""
+    if heightfield is None:
+        return (vp, None)
+    data = np.ascontiguousarray(heightfield.data)
+    return (vp, (int(heightfield.nrow), int(heightfield.ncol), str(data.dtype),
+                 tuple(float(v) for v in heightfield.size),
+                 tuple(float(v) for v in heightfield.pos_m),
+                 hashlib.sha256(data.tobytes()).hexdigest()))
+
+
 def load_model(vp: VehicleParams | None = None, heightfield=None) -> mujoco.MjModel:
-    """Compile :func:`scene_spec` (the exact model a simulation runs)."""
-    return scene_spec(vp, heightfield).compile()
+    """Compile :func:`scene_spec` (the exact model a simulation runs).
+
+    With the memo on (:func:`set_model_memo`), a model compiled before for the same
+    parameters and heightfield is copied instead; the copy is the caller's to change
+    (a simulation sets its time step), the memo's own model is never handed out.
+    """
+    vp = vp or VehicleParams()
+    if not _MEMO_STATE["size"]:
+        return scene_spec(vp, heightfield).compile()
+    key = _model_key(vp, heightfield)
+    model = _MEMO.get(key)
+    if model is None:
+        _MEMO_STATE["misses"] += 1
+        model = scene_spec(vp, heightfield).compile()
+        _MEMO[key] = model
+        while len(_MEMO) > _MEMO_STATE["size"]:
+            _MEMO.popitem(last=False)
+    else:
+        _MEMO_STATE["hits"] += 1
+        _MEMO.move_to_end(key)
+    return copy.copy(model)  # mj_copyModel: a model of its own
