@@ -3,12 +3,19 @@
 Usage::
 
     python tools/bench_inspection.py [--out docs/bench_inspection.md] [--repeat 3]
+    python tools/bench_inspection.py --only logging [--before REV] [--repeat 7]
+                                     [--out docs/bench_recording.md]
 
 Measures, on this machine:
 
 * the wall time of :func:`pals_mj.viz.recording.record_run` as a fraction of the
   wall time of the simulation it records (``Simulation.run``), for a 5 s bump run
   at 20 km/h and a 10 s ISO 8608 class C run at 100 km/h (the goal: <= 10 %);
+  with ``--only logging`` also a batch run's recording
+  (:func:`~pals_mj.viz.recording.record_batch_run`), the CPU time of each beside
+  the wall time, and with ``--before REV`` the ``record_run`` of git revision REV
+  (its ``pals_mj/viz/recording.py``, loaded as a module) on the same runs, in the
+  same process, interleaved: a before/after under the same load;
 * frames per second of :func:`pals_mj.viz.render.render_run` at 640x480 with the
   ``fast`` and ``pretty`` presets, end to end (replay, render, overlay and H.264
   encoding; the goal: >= 30 fps with ``fast``).
@@ -85,6 +92,119 @@ def bench_logging(sc: Scenario, repeat: int, tmp: Path) -> dict:
                 result=result, model=sim.model)
 
 
+def _module_at(rev: str, path: str, name: str):
+    """``path`` of git revision ``rev`` imported as module ``name`` (for a before/after)."""
+    import importlib.util
+    import subprocess
+
+    src = subprocess.run(["git", "show", f"{rev}:{path}"], check=True, capture_output=True,
+                         text=True, cwd=Path(__file__).resolve().parents[1]).stdout
+    f = Path(tempfile.mkdtemp(prefix="bench_before_")) / f"{name}.py"
+    f.write_text(src)
+    spec = importlib.util.spec_from_file_location(name, f)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def _timed(fn) -> tuple[float, float]:
+    w, c = time.perf_counter(), time.process_time()
+    fn()
+    return time.perf_counter() - w, time.process_time() - c
+
+
+def bench_recorders(sc: Scenario, repeat: int, tmp: Path, before=None) -> dict:
+    """Simulation and each recorder on the same runs, interleaved; best wall and CPU time."""
+    from pals_mj.viz.recording import record_batch_run, record_run
+
+    recorders = {"record_run": lambda r, m, p: record_run(r, p, model=m),
+                 "record_batch_run": lambda r, m, p: record_batch_run(r, p, m, "0" * 16)}
+    if before is not None:
+        recorders = {"before": lambda r, m, p: before.record_run(r, p, model=m), **recorders}
+    best = {k: [float("inf"), float("inf")] for k in ("sim", *recorders)}
+    sizes = {}
+    for k in range(repeat):
+        sim = Simulation(sc.vehicle(), PassiveController(), sc.sim_config(),
+                         heightfield=sc.heightfield())
+        holder = {}
+        w, c = _timed(lambda: holder.update(result=sim.run()))  # noqa: B023
+        best["sim"] = [min(best["sim"][0], w), min(best["sim"][1], c)]
+        for name, rec in recorders.items():
+            path = tmp / f"{sc.road}_{name}_{k}.rrd"
+            w, c = _timed(lambda: rec(holder["result"], sim.model, path))  # noqa: B023
+            best[name] = [min(best[name][0], w), min(best[name][1], c)]
+            sizes[name] = path.stat().st_size / 2**20
+    return dict(best=best, sizes=sizes, n_log=len(holder["result"].signals["t"]))
+
+
+def _bare_step_us(n: int = 3000) -> float:
+    """The bare mj_step of the car, µs (how fast this machine is right now)."""
+    from pals_mj.vehicle.model import load_model
+
+    m = load_model()
+    d = mujoco.MjData(m)
+    t0 = time.process_time()
+    for _ in range(n):
+        mujoco.mj_step(m, d)
+    return (time.process_time() - t0) / n * 1e6
+
+
+def main_logging(args, cases) -> int:
+    """``--only logging``: the recorders against the simulation (and ``--before``)."""
+    before = _module_at(args.before, "pals_mj/viz/recording.py", "recording_before") \
+        if args.before else None
+    load0 = os.getloadavg()[0]
+    bare0 = _bare_step_us()
+    rows = []
+    with tempfile.TemporaryDirectory() as d:
+        for label, sc in cases:
+            r = bench_recorders(sc, args.repeat, Path(d), before)
+            rows.append((label, r))
+            sw, sc_ = r["best"]["sim"]
+            for name, (w, c) in r["best"].items():
+                if name != "sim":
+                    print(f"{label}: {name}: wall {w:.3f} s = {100 * w / sw:.1f} %, "
+                          f"CPU {c:.3f} s = {100 * c / sc_:.1f} % (sim wall {sw:.2f} s, "
+                          f"CPU {sc_:.2f} s)")
+    bare1 = _bare_step_us()
+    load1 = os.getloadavg()[0]
+    from pals_mj.viz.recording import BATCH_SIGNALS
+
+    lines = [
+        "# Recording benchmark (issue 13: batch recordings)",
+        "",
+        f"Machine: {_cpu()}, {os.cpu_count()} cores; mujoco {mujoco.__version__}, rerun-sdk "
+        f"{__import__('rerun').__version__}. `python tools/bench_inspection.py --only logging"
+        + (f" --before {args.before}" if args.before else "") + f" --repeat {args.repeat}`. "
+        f"Best of {args.repeat}, the recorders interleaved with the simulations in one process "
+        f"(passive, lag actuator). Load average {load0:.1f} before, {load1:.1f} after; bare "
+        f"`mj_step` {bare0:.1f} / {bare1:.1f} µs CPU (the idle machine: ~22 µs), so the "
+        "machine was shared and the ratios are those of this load.",
+        "",
+        "`record_run`: every signal, 50 Hz poses, the default blueprint, the recording id "
+        f"hashed from the data. `record_batch_run`: {len(BATCH_SIGNALS)} signals "
+        f"(`BATCH_SIGNALS`), 50 Hz poses, no blueprint, the id from the run id."
+        + (f" `before`: `record_run` of {args.before}." if args.before else ""),
+        "",
+        "| run | recorder | wall (s) | % of simulation wall | CPU (s) | % of simulation CPU "
+        "| .rrd (MiB) |",
+        "| --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for label, r in rows:
+        sw, scpu = r["best"]["sim"]
+        lines.append(f"| {label} | simulation | {sw:.3f} | | {scpu:.3f} | | |")
+        for name, (w, c) in r["best"].items():
+            if name == "sim":
+                continue
+            lines.append(f"| {label} | {name} | {w:.3f} | {100 * w / sw:.1f} % | {c:.3f} | "
+                         f"{100 * c / scpu:.1f} % | {r['sizes'][name]:.1f} |")
+    lines.append("")
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    Path(args.out).write_text("\n".join(lines))
+    print(f"-> {args.out}")
+    return 0
+
+
 def bench_cli(repeat: int, tmp: Path) -> tuple[float, float]:
     """Wall time of `pals run` (10 s ISO C) without and with --rerun, best of ``repeat``."""
     import subprocess
@@ -117,9 +237,18 @@ def bench_render(run_dir: Path, preset: str, repeat: int, tmp: Path) -> dict:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", default="docs/bench_inspection.md")
+    ap.add_argument("--out", default=None,
+                    help="default docs/bench_inspection.md (--only logging: "
+                    "docs/bench_recording.md)")
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--only", choices=("all", "logging"), default="all",
+                    help="logging: the recorders only (no CLI, no rendering)")
+    ap.add_argument("--before", default=None, metavar="REV",
+                    help="--only logging: also time the record_run of git revision REV")
     args = ap.parse_args(argv)
+    if args.out is None:
+        args.out = "docs/bench_recording.md" if args.only == "logging" else \
+            "docs/bench_inspection.md"
     t_import = time.perf_counter()
     import rerun
 
@@ -129,6 +258,8 @@ def main(argv: list[str] | None = None) -> int:
         ("ISO 8608 C, 100 km/h, 10 s", Scenario(road="iso8608", road_class="C",
                                                 speed_kmh=100.0, duration_s=10.0)),
     ]
+    if args.only == "logging":
+        return main_logging(args, cases)
     rows_log = []
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)

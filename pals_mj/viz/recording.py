@@ -418,15 +418,38 @@ def run_chunks(
     return chunks, names
 
 
-_StaticColumns = tuple[str, list[rr.ComponentColumn]]
+class _ArrowColumn:
+    """A component column already in its Arrow form: what ``Chunk.from_columns`` reads
+    (``component_descriptor()``, ``as_arrow_array()``). rerun's ``ComponentColumn``
+    converts its batch and rebuilds the list array on every use (~0.3 ms a column), so
+    columns built once (static shapes) or from arrays directly (poses, signals) are
+    kept in this form."""
+
+    __slots__ = ("descriptor", "array")
+
+    def __init__(self, descriptor: rr.ComponentDescriptor, array: pa.Array):
+        self.descriptor = descriptor
+        self.array = array
+
+    def component_descriptor(self) -> rr.ComponentDescriptor:
+        return self.descriptor
+
+    def as_arrow_array(self) -> pa.Array:
+        return self.array
+
+
+_StaticColumns = tuple[str, list[_ArrowColumn]]
 
 
 def _static_columns(entity: str, archetype: Any) -> _StaticColumns:
     """An archetype as the columns of one static row (what ``rec.log(entity, archetype,
     static=True)`` sends)."""
-    return entity, [rr.ComponentColumn(b.component_descriptor(), b,
-                                       lengths=[len(b.as_arrow_array())])
-                    for b in archetype.as_component_batches()]
+    cols = []
+    for b in archetype.as_component_batches():
+        values = b.as_arrow_array()
+        cols.append(_ArrowColumn(b.component_descriptor(), pa.ListArray.from_arrays(
+            pa.array([0, len(values)], type=pa.int32()), values)))
+    return entity, cols
 
 
 def _static_chunk(entity: str, archetype: Any) -> Chunk:
@@ -437,6 +460,21 @@ def _chunk(columns: _StaticColumns) -> Chunk:
     # Chunks are made fresh for every file, also from cached columns: rerun orders chunks by
     # their (time-based) ids, so a chunk made earlier would change the file's order.
     return Chunk.from_columns(columns[0], [], columns[1])
+
+
+def _rows(values: pa.Array, n: int, width: int = 1) -> pa.ListArray:
+    """``values`` as ``n`` rows of ``width`` items each (a component column's list array)."""
+    return pa.ListArray.from_arrays(pa.array(np.arange(0, n * width + 1, width,
+                                                       dtype=np.int32)), values)
+
+
+def _vec_column(descriptor: rr.ComponentDescriptor, batch: type, v: np.ndarray
+                ) -> _ArrowColumn:
+    """One fixed-size float32 vector per row (translations (n, 3), quaternions (n, 4))."""
+    n, k = v.shape
+    flat = pa.array(np.ascontiguousarray(v, dtype=np.float32).ravel())
+    return _ArrowColumn(descriptor, _rows(pa.FixedSizeListArray.from_arrays(
+        flat, type=batch._ARROW_DATATYPE), n))
 
 
 def _static_chunks(result: RunResult, m: mujoco.MjModel) -> list[Chunk]:
@@ -551,15 +589,15 @@ def _pose_chunks(s: Mapping[str, np.ndarray], m: mujoco.MjModel,
     for b in _moving_bodies(m):
         out.append(Chunk.from_columns(
             body_entity(_name(m, mujoco.mjtObj.mjOBJ_BODY, b, "body_")), [times],
-            [rr.ComponentColumn(d_trans, rr.components.Translation3DBatch(xpos[:, b])),
-             rr.ComponentColumn(d_quat, rr.components.RotationQuatBatch(q_xyzw[:, b]))]))
+            [_vec_column(d_trans, rr.components.Translation3DBatch, xpos[:, b]),
+             _vec_column(d_quat, rr.components.RotationQuatBatch, q_xyzw[:, b])]))
     for t, sites in tendons:
         entity = tendon_entity(_name(m, mujoco.mjtObj.mjOBJ_TENDON, t, "tendon_"))
         out.append(Chunk.from_columns(entity, [times], [_strips_column(site[:, sites])]))
     return out
 
 
-def _strips_column(points: np.ndarray) -> rr.ComponentColumn:
+def _strips_column(points: np.ndarray) -> _ArrowColumn:
     """A LineStrips3D ``strips`` column of one strip per row from (n, k, 3) points, built
     as Arrow arrays: ``LineStrips3D.columns`` walks the strips in Python (~0.1 ms a row)."""
     n, k, _ = points.shape
@@ -567,21 +605,17 @@ def _strips_column(points: np.ndarray) -> rr.ComponentColumn:
     vec3 = pa.FixedSizeListArray.from_arrays(flat, type=_VEC3_TYPE)
     strips = pa.ListArray.from_arrays(pa.array(np.arange(0, n * k + 1, k, dtype=np.int32)),
                                       vec3, type=rr.components.LineStrip3DBatch._ARROW_DATATYPE)
-    return rr.ComponentColumn(rr.LineStrips3D.descriptor_strips(),
-                              rr.components.LineStrip3DBatch(strips))
+    return _ArrowColumn(rr.LineStrips3D.descriptor_strips(), _rows(strips, n))
 
 
 def _signal_chunks(s: Mapping[str, np.ndarray], names: list[str]) -> list[Chunk]:
     times = _time_column(s["t"])
     n = len(s["t"])
     descriptor = rr.Scalars.descriptor_scalars()
-    offsets: dict[int, np.ndarray] = {}  # one offsets array per row width, shared by signals
     out = []
     for k in names:
         a = np.asarray(s[k], dtype=float)
         width = 1 if a.ndim == 1 else a.shape[1]
-        if width not in offsets:
-            offsets[width] = np.arange(0, n * width + 1, width, dtype=np.int32)
         if width == 1:
             series = [k]
         else:
@@ -592,9 +626,9 @@ def _signal_chunks(s: Mapping[str, np.ndarray], names: list[str]) -> list[Chunk]
         if key not in _SERIES_CACHE:  # the same few names in every recording
             _SERIES_CACHE[key] = _static_columns(entity, rr.SeriesLines(names=series))
         out.append(_chunk(_SERIES_CACHE[key]))
-        # The column from the flat values and shared offsets: Scalars.columns(...)
-        # .partition([w] * n) spends ~2 ms a signal building the lengths list.
-        column = rr.ComponentColumn(descriptor, rr.components.ScalarBatch(a.ravel()),
-                                    offsets=offsets[width])
+        # The list array straight from the values: Scalars.columns(...).partition([w] * n)
+        # spends ~2 ms a signal building the lengths list.
+        column = _ArrowColumn(descriptor, _rows(pa.array(np.ascontiguousarray(a).ravel()),
+                                                n, width))
         out.append(Chunk.from_columns(entity, [times], [column]))
     return out
