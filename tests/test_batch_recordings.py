@@ -130,11 +130,22 @@ def test_a_signal_the_run_lacks_is_refused(bump_run, tmp_path):
 @pytest.fixture(scope="module")
 def batches(tmp_path_factory):
     """The same spec run without and with recordings."""
+    from pals_mj.batch.worker import WORKER_MODEL_MEMO
+
     root = tmp_path_factory.mktemp("batches")
     spec = parse_spec(__import__("tomllib").loads(SPEC), text=SPEC)
+    vmodel.set_model_memo(WORKER_MODEL_MEMO)  # as prepare_worker does, whatever ran before
     plain = run_batch(spec, root / "plain", InlineExecutor(), progress=_quiet)
     recorded = run_batch(spec, root / "rec", InlineExecutor(), progress=_quiet, record=True)
     return spec, plain, recorded
+
+
+def test_a_worker_compiles_each_model_once(batches):
+    spec, plain, rec = batches
+    for rid, run in zip(plain.run_ids, spec.runs, strict=True):
+        if run.scenario.controller == "hinf":  # same payload and road as a passive run before
+            assert store.read_run_json(plain.batch_dir, rid)["model"] == "memo"
+        assert store.read_run_json(rec.batch_dir, rid)["model"] == "memo"
 
 
 def test_recording_is_written_with_the_run_and_changes_no_result(batches):

@@ -69,6 +69,7 @@ def execute_run(task: Task) -> dict:
     from pals_mj.batch.vehicle import apply_overrides
     from pals_mj.scenario import build_simulation
     from pals_mj.sim.guard import SimulationDiverged
+    from pals_mj.vehicle.model import model_memo_stats
 
     prepare_worker()
     t0 = time.perf_counter()
@@ -86,8 +87,11 @@ def execute_run(task: Task) -> dict:
                                f"{task['code_version']}: install the same pals-mj everywhere")
         sc = scenario_from_dict(task["scenario"])
         base = apply_overrides(task["vehicle"]) if task.get("vehicle") else None
+        memo0 = model_memo_stats()
         sim = build_simulation(sc, vehicle=base, controller_dir=task["controller_dir"],
                                config_overrides=task["sim"] or None)
+        run_json["model"] = ("off" if not memo0["size"] else
+                             "memo" if model_memo_stats()["hits"] > memo0["hits"] else "compiled")
         result = sim.run()
         vp = sc.vehicle(base)
         signals = result.signals
