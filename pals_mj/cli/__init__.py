@@ -13,7 +13,7 @@ import sys
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "run": ("pals_mj.cli.run", "simulate one scenario and write time series + metrics"),
     "synth": ("pals_mj.cli.synth", "synthesize H-infinity / mu controllers"),
-    "view": ("pals_mj.cli.view", "open a rerun recording in the viewer"),
+    "view": ("pals_mj.cli.view", "open a rerun recording (or a batch's runs side by side)"),
     "render": ("pals_mj.cli.render", "render a run to MP4 offscreen"),
     "batch": ("pals_mj.cli.batch", "run a batch spec (default: the paper's Section IV), resumable"),
     "report": ("pals_mj.cli.report", "the paper's numbers beside a batch's, with figures"),

@@ -135,6 +135,7 @@ def select_runs(batch_dir: str | Path, selectors: list[str] | None = None) -> li
                 f"{batch_dir}: {len(recorded)} recorded runs; choose up to a few with --runs "
                 f"ID|KEY=VALUE ... Recorded runs:\n{_listing(recorded)}")
         return recorded
+    keys = list(dict.fromkeys(k for r in runs for k in r.fields))  # vehicle.* vary by group
     chosen: set[str] = set()
     for sel in selectors:
         if "=" in sel:
@@ -142,10 +143,10 @@ def select_runs(batch_dir: str | Path, selectors: list[str] | None = None) -> li
             for part in sel.split(","):
                 key, _, value = part.partition("=")
                 key = key.strip()
-                if key not in runs[0].fields and key != "run_id":
+                if key not in keys and key != "run_id":
                     raise BatchViewError(
                         f"--runs {sel!r}: unknown field {key!r}; fields: run_id, "
-                        f"{', '.join(runs[0].fields)}")
+                        f"{', '.join(keys)}")
                 conds.append((key, value.strip()))
             hit = [r for r in recorded if all(
                 _matches(r.run_id if k == "run_id" else r.fields.get(k), v) for k, v in conds)]

@@ -1,10 +1,12 @@
 """Rerun recordings of a run: the car in 3D over the road, every signal on sim time.
 
-Everything time-varying is sent in columns (:meth:`rerun.RecordingStream.send_columns`):
-one call per signal and one per moving entity, never one ``log`` call per sample.
-Static shapes are logged once. No wall-clock ``log_time`` or ``log_tick`` timeline
-is written, and the recording id is derived from the data, so the same run gives
-the same file. Entity layout and design choices: ``docs/inspection.md``.
+Everything time-varying is sent in columns: one chunk per signal and one per moving
+entity (:func:`run_chunks`, built from Arrow arrays directly), never one ``log`` call
+per sample. Static shapes are sent once, their columns kept per model. No wall-clock
+``log_time`` or ``log_tick`` timeline is written, and the recording id is derived
+from the data (a batch run's from its run id), so the same run gives the same file.
+:func:`record_batch_run` is the batch's variant (:data:`BATCH_SIGNALS`, no blueprint).
+Entity layout and design choices: ``docs/inspection.md``.
 
 Entity layout::
 
