@@ -33,7 +33,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--runs", nargs="+", default=None, metavar="ID|KEY=VALUE",
                    help="batch: the runs to show side by side: run ids (or unique prefixes "
                    "of 4+ digits) or filters such as controller=hinf, "
-                   "group=bump,sprung_mass_kg=2700 (default: every recorded run, up to 8)")
+                   "group=bump,controller=pid-mu (default: every recorded run, up to 8)")
     p.add_argument("--save", default=None, metavar="FILE.rrd",
                    help="batch: write the side-by-side recording to FILE.rrd and exit "
                    "(no viewer)")
