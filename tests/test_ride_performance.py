@@ -11,6 +11,8 @@ bar is never lowered.
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from scipy import signal
@@ -24,6 +26,9 @@ from pals_mj.vehicle import names
 from pals_mj.vehicle.linear_equivalent import linear_equivalent
 
 MASSES = (2403.0, 2700.0, 2997.0)
+WITNESS = str(Path(__file__).resolve().parents[1] / "tools" / "data" / "convex_witness.json")
+"""tools/convex_design.py --db4 12.5: an LTI controller on the same three body
+accelerometers, the witness that issue 9's dl_t bar is not a limit of the car."""
 SEEDS = (0, 1, 2)
 T_ROAD = 30.0
 FS = 1000.0
@@ -72,6 +77,7 @@ def road():
     for m in MASSES:
         out[("passive", m)] = _road_figures("passive", m)
         out[("mu", m)] = _road_figures("mu", m)
+        out[("witness", m)] = _road_figures(WITNESS, m)
     out[("hinf", 2700.0)] = _road_figures("hinf", 2700.0)
     return out
 
@@ -117,12 +123,29 @@ def test_rms_tire_deflection_delivered(road, case):
 
 @pytest.mark.xfail(strict=True, reason="issue 9's bar: front RMS dl_t 1.10-1.17x passive at "
                    "4 Hz gains of 10.5-11.9 dB: the H-inf weight family's trade-off, not the "
-                   "car's (a body-sensor LTI witness, tools/convex_design.py, gives 0.89-0.94 "
-                   "at 9.3-9.8 dB; docs/weights.md)")
+                   "car's (the body-sensor LTI witness of tools/convex_design.py gives "
+                   "0.93-0.99 at 10.3-11.0 dB: test below; docs/weights.md)")
 @pytest.mark.parametrize("case", CASES, ids=[f"{c}-{m:.0f}" for c, m in CASES])
 def test_rms_tire_deflection_within_5_percent_of_passive(road, case):
     ratio = _dlt_ratio(road, case)
     assert ratio.max() <= 1.05, f"{case}: RMS dl_t / passive per corner {np.round(ratio, 3)}"
+
+
+@pytest.mark.parametrize("mass", MASSES)
+def test_a_body_sensor_lti_controller_meets_every_ride_bar(road, mass):
+    """The dl_t xfail above is the H-inf weight family's trade-off, not the car's: the
+    convex-design witness (same measurements z_s'', theta'', phi'') meets every bar at
+    once in MuJoCo (measured: 10.3 / 11.0 / 10.4 dB, -39 / -40 / -41 %, worst dl_t
+    0.99 / 0.96 / 0.93, saturated <= 0.12 %; docs/weights.md). Floors, not the
+    figures: a regression of the design or of the car fails it."""
+    fig, p = road[("witness", mass)], road[("passive", mass)]
+    db = _band_db(fig, p)
+    red = 1 - fig["rms_z"].mean() / p["rms_z"].mean()
+    ratio = fig["dlt"].mean(axis=0) / p["dlt"].mean(axis=0)
+    assert db >= 10.0, f"{mass:.0f} kg: 4 Hz band only {db:.2f} dB below passive"
+    assert red >= 0.30, f"{mass:.0f} kg: RMS z_s'' only {100 * red:.1f} % below passive"
+    assert ratio.max() <= 1.0, f"{mass:.0f} kg: RMS dl_t / passive {np.round(ratio, 3)}"
+    assert fig["sat"] < 0.01 and fig["margin"] > 0.0, (fig["sat"], fig["margin"])
 
 
 @pytest.mark.parametrize("case", CASES, ids=[f"{c}-{m:.0f}" for c, m in CASES])
@@ -183,6 +206,7 @@ def bump():
         out[("passive", m, 0.0)] = _bump_ptp("passive", m, 0.0)
         out[("mu", m, 0.0)] = _bump_ptp("mu", m, 0.0)
         out[("mu", m, 60.0)] = _bump_ptp("mu", m, 60.0)
+        out[("witness", m, 0.0)] = _bump_ptp(WITNESS, m, 0.0)
     return out
 
 
@@ -195,6 +219,14 @@ def test_bump_ptp_halved_and_independent_of_run_length(bump, mass):
     assert abs(long_ - short) <= 0.01 * short, (
         f"{mass:.0f} kg: bump PTP after 60 s pre-roll {long_:.4g} vs 5 s run {short:.4g}"
     )
+
+
+@pytest.mark.parametrize("mass", MASSES)
+def test_the_witness_halves_the_bump_too(bump, mass):
+    """Measured 52 / 51 / 51 % (PALS-mu 74 / 72 / 71 %): it is designed to the class C bars,
+    and the bump is where it pays for them."""
+    gain = 1 - bump[("witness", mass, 0.0)] / bump[("passive", mass, 0.0)]
+    assert gain >= 0.50, f"{mass:.0f} kg: PTP z_s'' only {100 * gain:.0f} % lower"
 
 
 # ---------------------------------------------------------------- stability, low frequency
