@@ -185,6 +185,8 @@ def run_scenario(
     controller_dir: str | Path | None = None,
     progress: Callable[[float, float], None] | None = None,
     config_overrides: dict | None = None,
+    stream_dir: str | Path | None = None,
+    chunk_rows: int | None = None,
 ) -> RunResult:
     """Simulate one scenario and return its logged signals and metadata.
 
@@ -203,6 +205,12 @@ def run_scenario(
         ``progress(t, duration)`` about once a simulated second.
     config_overrides : dict, optional
         Fields of :class:`~pals_mj.sim.config.SimConfig` to override.
+    stream_dir : str or Path, optional
+        Stream the log to this folder in chunks (:mod:`pals_mj.sim.spool`) so that
+        memory does not grow with the run; the result then reads its signals from
+        there, one at a time. Default: the log is held in memory.
+    chunk_rows : int, optional
+        Rows per chunk when streaming (default :data:`pals_mj.sim.log.CHUNK_ROWS`).
     """
     from pals_mj.drivers.manoeuvres import manoeuvre_driver
     from pals_mj.sim.loop import Simulation
@@ -216,4 +224,9 @@ def run_scenario(
     cfg = scenario.sim_config(**(config_overrides or {}))
     sim = Simulation(vp, controller, cfg, heightfield=scenario.heightfield(),
                      driver=manoeuvre_driver(scenario, vp, cfg.driver))
-    return sim.run(progress=progress)
+    if stream_dir is None:
+        return sim.run(progress=progress)
+    from pals_mj.sim.log import CHUNK_ROWS
+
+    return sim.run(progress=progress, stream_dir=stream_dir,
+                   chunk_rows=CHUNK_ROWS if chunk_rows is None else chunk_rows)

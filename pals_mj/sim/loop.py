@@ -13,6 +13,8 @@ passes one in (``pals_mj.scenario.run_scenario`` takes it from the registry).
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import mujoco
 import numpy as np
 
@@ -26,9 +28,10 @@ from pals_mj.roads.heightfield import OutsideHeightfieldError
 from pals_mj.sim.config import SimConfig
 from pals_mj.sim.guard import ControllerOutputError, DivergenceGuard, SimulationDiverged
 from pals_mj.sim.launch import settle_and_launch
-from pals_mj.sim.log import RunLog, RunResult, run_meta
+from pals_mj.sim.log import CHUNK_ROWS, RunLog, RunResult, run_meta
 from pals_mj.sim.sensing import CORNER_SIGNALS, SCALAR_SIGNALS, sense
 from pals_mj.sim.sensors import SensorChannel
+from pals_mj.sim.spool import Spool, SpoolSignals, SpoolWriter
 from pals_mj.vehicle import names
 from pals_mj.vehicle.kinematics import beta_table
 from pals_mj.vehicle.model import load_model
@@ -131,6 +134,8 @@ class Simulation:
         self.sensors = (SensorChannel(self.cfg.sensors, self.cfg.control_dt_s)
                         if self.cfg.sensors.active else None)
         self.t = 0.0
+        self.log: RunLog | None = None
+        """The last run's log (its buffers: :attr:`RunLog.nbytes`)."""
 
     # ------------------------------------------------------------------ setup
     def _reset_elements(self) -> None:
@@ -242,20 +247,24 @@ class Simulation:
         return self.guard.snapshot(self.data)
 
     # ----------------------------------------------------------------- run
-    def run(self, progress=None) -> RunResult:
+    def run(self, progress=None, *, stream_dir: str | Path | None = None,
+            chunk_rows: int = CHUNK_ROWS) -> RunResult:
         """Reset, settle, and simulate ``duration_s``; return the logged signals.
 
         ``progress``: optional callable ``progress(t, duration)`` called ~1 Hz sim time.
+        ``stream_dir``: write the log there in chunks of ``chunk_rows`` rows
+        (:mod:`pals_mj.sim.spool`, memory independent of the run's length) and
+        return a result that reads its signals from there; default: in memory.
         A wheel leaving the road surface stops the run like any divergence
         (:class:`SimulationDiverged` with the time and the state).
         """
         try:
-            return self._run(progress)
+            return self._run(progress, stream_dir, chunk_rows)
         except OutsideHeightfieldError as e:
             raise SimulationDiverged(self.t, f"a wheel left the road surface ({e})",
                                      self._snapshot()) from None
 
-    def _run(self, progress) -> RunResult:
+    def _run(self, progress, stream_dir, chunk_rows) -> RunResult:
         cfg = self.cfg
         self.reset()
         m, d = self.model, self.data
@@ -265,7 +274,9 @@ class Simulation:
         n_ctrl = int(round(cfg.duration_s / cfg.control_dt_s))
         n_log = n_ctrl // log_every + 1
         n_pose = (n_log - 1) // pose_every + 1
-        log = RunLog(n_log, n_pose, m.nq, pose_every)
+        sink = None if stream_dir is None else SpoolWriter(stream_dir, m.nq)
+        log = self.log = RunLog(n_log, n_pose, m.nq, pose_every, sink=sink,
+                                chunk_rows=chunk_rows)
         self._z0 = float(d.qpos[2])
         self._demand = np.zeros(4)
         next_progress = 1.0
@@ -308,4 +319,8 @@ class Simulation:
             if progress is not None and self.t >= next_progress:
                 progress(self.t, cfg.duration_s)
                 next_progress += 1.0
-        return RunResult(signals=log.signals(), meta=run_meta(self.vp, self.controller, cfg))
+        log.finish()
+        meta = run_meta(self.vp, self.controller, cfg)
+        if sink is None:
+            return RunResult(signals=log.signals(), meta=meta)
+        return RunResult(signals=SpoolSignals(Spool(stream_dir)), meta=meta)
