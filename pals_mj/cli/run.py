@@ -1,9 +1,10 @@
 """``pals run``: simulate one scenario and write its time series and metrics.
 
 Thin: parses the options into a :class:`~pals_mj.scenario.Scenario`, checks the
-output paths, calls :func:`~pals_mj.scenario.run_scenario`, computes the
-metrics once (:mod:`pals_mj.analysis.metrics`) and writes the run folder whole
-(:mod:`pals_mj.outputs`: staged, then renamed into place).
+output paths and calls :func:`pals_mj.outputs.run_to_folder`, which simulates
+with the log streamed to disk (memory independent of the run's length), computes
+the metrics once (:mod:`pals_mj.analysis.metrics`) and writes the run folder
+whole (staged, then renamed into place).
 
 Exit codes: 0 done; 2 a bad option or output path (one line, before any
 simulation); 3 the simulation diverged; 130 interrupted (Ctrl-C), nothing
@@ -13,7 +14,6 @@ written that looks finished.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import re
 import sys
 import time
@@ -210,17 +210,14 @@ def _scenario(args: argparse.Namespace):
 
 
 def main(args: argparse.Namespace) -> int:
-    from pals_mj.analysis.metrics import summary
     from pals_mj.controllers.runtime.registry import make_controller
     from pals_mj.outputs import (
         OutputPathError,
         atomic_file,
         check_output_dir,
         check_output_file,
-        staged_dir,
-        write_run_files,
+        run_to_folder,
     )
-    from pals_mj.scenario import run_scenario
     from pals_mj.sim.guard import ControllerOutputError, SimulationDiverged
 
     def fail(msg: str) -> int:
@@ -260,25 +257,19 @@ def main(args: argparse.Namespace) -> int:
         log(f"  t = {t:5.1f} / {total:g} s  ({time.perf_counter() - t0:5.1f} s wall)")
 
     try:
-        result = run_scenario(sc, controller, progress=progress)
-        run_wall = time.perf_counter() - t0
-        metrics = summary(result.signals)
-        with staged_dir(out, replace=replace) as tmp:
-            write_run_files(result, tmp, scenario=dataclasses.asdict(sc), metrics=metrics)
-            if not args.no_plot:
-                from pals_mj.viz.plots import plot_run
-
-                title = (f"{sc.controller} on {sc.road}"
-                         f"{' ' + sc.road_class if sc.road == 'iso8608' else ''}, "
-                         f"{sc.speed_kmh:g} km/h, M_s = {sc.sprung_mass_kg:g} kg")
-                plot_run(result, tmp / "summary.png", title=title)
+        title = (f"{sc.controller} on {sc.road}"
+                 f"{' ' + sc.road_class if sc.road == 'iso8608' else ''}, "
+                 f"{sc.speed_kmh:g} km/h, M_s = {sc.sprung_mass_kg:g} kg")
+        done = run_to_folder(sc, out, controller, replace=replace, plot=not args.no_plot,
+                             plot_title=title, progress=progress)
         folder_done = True
         if args.rerun:
             from pals_mj.vehicle.model import load_model
             from pals_mj.viz.recording import record_run
 
             with atomic_file(args.rerun) as tmp_rrd:
-                record_run(result, tmp_rrd, model=load_model(sc.vehicle(), sc.heightfield()))
+                record_run(done.result(), tmp_rrd,
+                           model=load_model(sc.vehicle(), sc.heightfield()))
             log(f"  rerun recording: {args.rerun}")
     except SimulationDiverged as e:
         print(f"pals run: {e}", file=sys.stderr)
@@ -291,8 +282,9 @@ def main(args: argparse.Namespace) -> int:
         print(f"pals run: interrupted (simulated t = {sim_t[0]:.1f} s); {what}", file=sys.stderr)
         return EXIT_INTERRUPTED
     wall = time.perf_counter() - t0
-    settle_s = result.meta["config"]["settle_s"]
-    m = metrics
+    run_wall = done.run_wall_s
+    settle_s = done.meta["config"]["settle_s"]
+    m = done.metrics
     log(f"done in {wall:.1f} s wall: simulation {run_wall:.1f} s incl. settling "
         f"({(sc.duration_s + settle_s) / run_wall:.1f}x real time), outputs "
         f"{wall - run_wall:.1f} s -> {out}")

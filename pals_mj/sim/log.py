@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
@@ -11,7 +11,7 @@ import numpy as np
 
 from pals_mj.conventions import COLUMNS, CORNER_SIGNALS, CORNERS, N_COLUMNS, SCALAR_SIGNALS
 
-__all__ = ["RunResult", "RunLog", "LogSink", "CHUNK_ROWS", "run_meta"]
+__all__ = ["RunResult", "RunLog", "LogSink", "LazySignals", "CHUNK_ROWS", "run_meta"]
 
 
 @dataclass
@@ -29,6 +29,40 @@ class RunResult:
 
     def __getitem__(self, key: str) -> np.ndarray:
         return self.signals[key]
+
+
+class LazySignals(Mapping):
+    """``name -> array``, each loaded by ``load(name)`` when asked for (a run on disk).
+
+    Only the last signal asked for is kept, so code that indexes one signal
+    several times in a row loads it once, and memory is bounded by one signal,
+    not by the run. The arrays are read-only.
+    """
+
+    def __init__(self, names: Sequence[str], load: Callable[[str], np.ndarray]):
+        self._names = list(names)
+        self._load = load
+        self._last: tuple[str, np.ndarray] | None = None
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        if self._last is not None and self._last[0] == name:
+            return self._last[1]
+        if name not in self._names:
+            raise KeyError(name)
+        self._last = None  # let the previous signal go before loading the next
+        a = self._load(name)
+        a.setflags(write=False)
+        self._last = (name, a)
+        return a
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._names)
+
+    def __len__(self) -> int:
+        return len(self._names)
+
+    def __contains__(self, name: object) -> bool:
+        return name in self._names
 
 
 @runtime_checkable

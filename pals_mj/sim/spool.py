@@ -17,12 +17,13 @@ from __future__ import annotations
 
 import json
 import os
-from collections.abc import Iterator, Mapping
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
 
 from pals_mj.conventions import COLUMNS, CORNER_SIGNALS, SCALAR_SIGNALS
+from pals_mj.sim.log import LazySignals
 
 __all__ = ["SPOOL_INDEX", "DTYPE", "IncompleteSpoolError", "SpoolWriter", "Spool",
            "SpoolSignals"]
@@ -160,34 +161,10 @@ class Spool:
         return np.memmap(self.path(name), dtype=self.dtype, mode="r", shape=shape)
 
 
-class SpoolSignals(Mapping):
-    """``name -> array`` over a :class:`Spool`, loading a signal when it is asked for.
-
-    Only the last signal asked for is kept (so code that indexes one signal
-    several times in a row reads it once); memory is bounded by one signal,
-    not by the run.
-    """
+class SpoolSignals(LazySignals):
+    """The signals of a :class:`Spool` as a read-only mapping, loaded one at a time
+    (:class:`~pals_mj.sim.log.LazySignals`)."""
 
     def __init__(self, spool: Spool):
+        super().__init__(spool.names, spool.read)
         self.spool = spool
-        self._last: tuple[str, np.ndarray] | None = None
-
-    def __getitem__(self, name: str) -> np.ndarray:
-        if self._last is not None and self._last[0] == name:
-            return self._last[1]
-        if name not in self.spool.names:
-            raise KeyError(name)
-        self._last = None  # drop the previous signal before reading the next
-        a = self.spool.read(name)
-        a.setflags(write=False)
-        self._last = (name, a)
-        return a
-
-    def __iter__(self) -> Iterator[str]:
-        return iter(self.spool.names)
-
-    def __len__(self) -> int:
-        return len(self.spool.names)
-
-    def __contains__(self, name: object) -> bool:
-        return name in self.spool.names

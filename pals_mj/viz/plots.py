@@ -9,7 +9,32 @@ import numpy as np
 from pals_mj.sim.loop import RunResult
 from pals_mj.vehicle.params import CORNERS
 
-__all__ = ["plot_run"]
+__all__ = ["plot_run", "envelope", "PLOT_MAX_POINTS"]
+
+#: A line with more samples than this is drawn as its min/max envelope over
+#: PLOT_MAX_POINTS / 2 equal buckets (several per pixel column of a panel, so
+#: the picture is the same), which keeps the plot's memory independent of the
+#: run's length; runs up to 20 s at the 1 kHz log rate are drawn sample by sample.
+PLOT_MAX_POINTS = 20_000
+
+
+def envelope(t: np.ndarray, y: np.ndarray, max_points: int = PLOT_MAX_POINTS
+             ) -> tuple[np.ndarray, np.ndarray]:
+    """``(t, y)`` itself if it has at most ``max_points`` samples, else the samples at
+    each bucket's minimum and maximum, in time order (at most ``max_points``)."""
+    n = len(y)
+    if n <= max_points:
+        return t, y
+    b = -(-n // (max_points // 2))  # samples per bucket
+    nb = n // b
+    head = y[: nb * b].reshape(nb, b)
+    base = np.arange(nb) * b
+    idx = [base + np.argmin(head, axis=1), base + np.argmax(head, axis=1)]
+    if nb * b < n:
+        tail = y[nb * b:]
+        idx.append(np.array([nb * b + np.argmin(tail), nb * b + np.argmax(tail)]))
+    i = np.unique(np.concatenate(idx))
+    return t[i], y[i]
 
 
 def plot_run(result: RunResult, path: str | Path, title: str | None = None) -> Path:
@@ -22,11 +47,17 @@ def plot_run(result: RunResult, path: str | Path, title: str | None = None) -> P
 
     s = result.signals
     t = s["t"]
+
+    def line(y):  # the envelope of a long record; the positive scale factors come after
+        return envelope(t, y)
+
     fig, ax = plt.subplots(3, 2, figsize=(12, 8), sharex=True, constrained_layout=True)
-    ax[0, 0].plot(t, s["heave_acc"], lw=0.8)
+    ax[0, 0].plot(*line(s["heave_acc"]), lw=0.8)
     ax[0, 0].set_ylabel("heave acc z̈_s (m/s²)")
-    ax[0, 1].plot(t, np.degrees(s["pitch"]), label="pitch θ", lw=0.8)
-    ax[0, 1].plot(t, np.degrees(s["roll"]), label="roll φ", lw=0.8)
+    tp, yp = line(s["pitch"])
+    ax[0, 1].plot(tp, np.degrees(yp), label="pitch θ", lw=0.8)
+    tr, yr = line(s["roll"])
+    ax[0, 1].plot(tr, np.degrees(yr), label="roll φ", lw=0.8)
     ax[0, 1].set_ylabel("angle (deg)")
     ax[0, 1].legend(loc="upper right")
     for j, (key, label, scale) in enumerate(
@@ -36,7 +67,8 @@ def plot_run(result: RunResult, path: str | Path, title: str | None = None) -> P
     ):
         a = ax[1 + j // 2, j % 2]
         for i, c in enumerate(CORNERS):
-            a.plot(t, s[key][:, i] * scale, lw=0.8, label=c)
+            tc, yc = line(s[key][:, i])
+            a.plot(tc, yc * scale, lw=0.8, label=c)
         a.set_ylabel(label)
     ax[1, 0].legend(loc="upper right", ncol=4)
     for a in ax[2]:
