@@ -181,12 +181,16 @@ class Heightfield:
 
     def vertex_heights_m(self) -> NDArray[np.float64]:
         """World heights (m) of all vertices, shape (nrow, ncol), as MuJoCo computes them."""
-        return self.data.astype(np.float64) * self.size[2] + self.pos_m[2]
+        z = self.data.astype(np.float64)
+        z *= self.size[2]  # in place: the same arithmetic as data * s + p, one array
+        z += self.pos_m[2]
+        return z
 
     def _scalar_table(self) -> array.array:
         table = self._table
         if table is None:
-            table = array.array("d", self.vertex_heights_m().tobytes())
+            table = array.array("d")
+            table.frombytes(memoryview(self.vertex_heights_m()).cast("B"))  # one copy
             object.__setattr__(self, "_table", table)
         return table
 
@@ -362,10 +366,14 @@ def heightfield_from_profile(
     h[:k] = right
     h[k] = 0.5 * (left + right)
     h[k + 1 :] = left
+    del xs, left, right
     hmin = float(h.min())
     span = float(h.max()) - hmin
     if span > 0.0:
-        data = ((h - hmin) / span).astype(np.float32)
+        h -= hmin  # in place: the same values as (h - hmin) / span, without two temporaries
+        h /= span
+        data = h.astype(np.float32)
+        del h
         np.clip(data, 0.0, 1.0, out=data)
         elevation = span
     else:

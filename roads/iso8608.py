@@ -283,9 +283,11 @@ class Iso8608Road:
         power[0] = 0.0  # no mean
         power[-1] = 0.0  # n_fft is even: a Nyquist cosine's power depends on its phase
         amp = np.sqrt(2.0 * power)  # cosine amplitude of each harmonic (m)
-        phases = rng.uniform(0.0, 2.0 * math.pi, size=(2, k.size))
+        del k, a, b, power, inside  # long roads: free what is no longer needed first
+        phases = rng.uniform(0.0, 2.0 * math.pi, size=(2, amp.size))
         z_left = amp * np.exp(1j * phases[0])
         z_right = amp * np.exp(1j * phases[1])
+        del amp, phases
         if self.coherence is not None:
             if callable(self.coherence):
                 c = np.zeros_like(n)
@@ -295,9 +297,15 @@ class Iso8608Road:
             else:
                 c = np.full_like(n, float(self.coherence))
             z_right = np.sqrt(c) * z_left + np.sqrt(1.0 - c) * z_right
+            del c
+        del n
         scale = 0.5 * n_fft  # irfft: h_j = (2/N) Re sum_k X_k e^{2 pi i k j / N}
-        left = scipy.fft.irfft(z_left * scale, n=n_fft)[: x.size]
-        right = scipy.fft.irfft(z_right * scale, n=n_fft)[: x.size]
+        z_left *= scale  # in place: the same products as z * scale, no temporary
+        left = scipy.fft.irfft(z_left, n=n_fft)[: x.size]
+        del z_left
+        z_right *= scale
+        right = scipy.fft.irfft(z_right, n=n_fft)[: x.size]
+        del z_right
         label = self.road_class if self.road_class is not None else f"G_d(n0)={self.gd_n0:g} m^3"
         return RoadProfile(
             x_m=x,

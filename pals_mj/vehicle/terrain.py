@@ -59,7 +59,7 @@ def add_heightfield(
         size=list(hf.size),
         nrow=hf.nrow,
         ncol=hf.ncol,
-        userdata=hf.data.ravel().tolist(),
+        userdata=hf.data.ravel(),  # the array itself: a list would cost 32 B a cell
     )
     spec.worldbody.add_geom(
         name=name,
