@@ -4,10 +4,13 @@ A refactoring that must not change behaviour keeps every hash; record them in
 docs/structure.md before and after. The hash is SHA-256 over each signal's
 name, dtype, shape and raw bytes, in sorted name order.
 
-    .venv/bin/python tools/output_hashes.py [--json FILE] [--exclude SIGNAL ...]
+    .venv/bin/python tools/output_hashes.py [--json FILE] [--exclude SIGNAL ...] [--streamed]
 
 ``--exclude`` leaves signals out of the hash: a change that only *adds* a
 signal keeps the hashes of the others (check it with ``--exclude NEW``).
+``--streamed`` hashes what `pals run` writes instead of the in-memory result: the
+run streamed to disk in chunks (``pals_mj.outputs.run_to_folder``, 1000 rows a
+chunk) and read back from its ``timeseries.npz``; it must give the same hashes.
 """
 
 from __future__ import annotations
@@ -16,6 +19,8 @@ import argparse
 import hashlib
 import json
 import sys
+import tempfile
+from pathlib import Path
 
 import numpy as np
 
@@ -57,15 +62,26 @@ def run(name: str, kw: dict) -> dict[str, np.ndarray]:
     return run_scenario(sc).signals
 
 
+def run_streamed(name: str, kw: dict) -> dict[str, np.ndarray]:
+    from pals_mj.outputs import load_run, run_to_folder
+
+    with tempfile.TemporaryDirectory() as d:
+        written = run_to_folder(Scenario(**kw), Path(d) / name, chunk_rows=1000)
+        return dict(load_run(written.path).signals)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", help="also write the hashes to this file")
     ap.add_argument("--exclude", nargs="*", default=[], metavar="SIGNAL",
                     help="signals left out of the hash (e.g. ones a change added)")
+    ap.add_argument("--streamed", action="store_true",
+                    help="hash the run streamed to disk and read back (pals run's path)")
     args = ap.parse_args(argv)
     out = {}
     for name, kw in SCENARIOS.items():
-        sig = {k: v for k, v in run(name, kw).items() if k not in set(args.exclude)}
+        signals = (run_streamed if args.streamed else run)(name, kw)
+        sig = {k: v for k, v in signals.items() if k not in set(args.exclude)}
         out[name] = signals_hash(sig)
         print(f"{name:18s} {out[name]}", flush=True)
     if args.json:
