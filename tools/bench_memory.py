@@ -9,11 +9,12 @@ reports that process's peak resident set (VmHWM from /proc/self/status) at its e
 
 The run: ISO 8608 class C, 100 km/h, seed 0, lag actuator, the summary plot and all
 files written (`pals run`'s defaults). ``--stages`` runs the steps of a run one by
-one in the child (road profile, heightfield, simulation, metrics, files, plot) and
-prints the resident set and its peak after each, in-memory (``--mode memory``,
-the library's `run_scenario` + `save_run` path) or streamed (``--mode stream``,
-what `pals run` does). The figures are a benchmark, not a test: they depend on the
-machine, the libraries and the allocator.
+one in the child (road profile, heightfield, model and road table, simulation,
+metrics, files, plot) and prints the resident set and its peak after each,
+in-memory (``--mode memory``, the library's `run_scenario` + `save_run` path) or
+streamed (``--mode stream``, what `pals run` does; needs the streamed log's code).
+The figures are a benchmark, not a test: they depend on the machine, the
+libraries and the allocator.
 """
 
 from __future__ import annotations
@@ -57,14 +58,19 @@ def child_cli(controller: str, seconds: float) -> dict:
 
 def child_stages(controller: str, seconds: float, mode: str) -> dict:
     import dataclasses
+    import shutil
 
     from pals_mj.analysis.metrics import summary
+    from pals_mj.controllers.runtime.registry import make_controller
+    from pals_mj.drivers.manoeuvres import manoeuvre_driver
     from pals_mj.outputs import staged_dir, write_run_files
-    from pals_mj.scenario import Scenario, run_scenario
+    from pals_mj.scenario import Scenario
+    from pals_mj.sim.loop import Simulation
     from pals_mj.viz.plots import plot_run
 
     sc = Scenario(road="iso8608", road_class="C", speed_kmh=100.0, duration_s=seconds,
                   controller=controller, seed=0)
+    spool = "log.spool"  # pals_mj.outputs.SPOOL_DIR (spelled out: --mode memory runs older code)
     stages = []
 
     def mark(name: str) -> None:
@@ -76,16 +82,20 @@ def child_stages(controller: str, seconds: float, mode: str) -> dict:
     import matplotlib.pyplot  # noqa: F401
 
     mark("imports")
-    prof = sc.road_profile()
+    prof = sc.road_profile()  # what Scenario.heightfield() builds first, then drops
     mark("road profile")
+    del prof
     hf = sc.heightfield()
-    del prof, hf
     mark("heightfield")
+    # run_scenario's steps, one by one
+    vp, cfg = sc.vehicle(), sc.sim_config()
+    sim = Simulation(vp, make_controller(controller), cfg, heightfield=hf,
+                     driver=manoeuvre_driver(sc, vp, cfg.driver))
+    del hf
+    mark("model + road table")
     with tempfile.TemporaryDirectory() as d:
-        out = Path(d) / "run"
-        with staged_dir(out, replace=True) as tmp:
-            kw = {} if mode == "memory" else {"stream_dir": tmp / "log.spool"}
-            result = run_scenario(sc, **kw)
+        with staged_dir(Path(d) / "run", replace=True) as tmp:
+            result = sim.run() if mode == "memory" else sim.run(stream_dir=tmp / spool)
             mark("simulation")
             metrics = summary(result.signals)
             mark("metrics")
@@ -93,10 +103,7 @@ def child_stages(controller: str, seconds: float, mode: str) -> dict:
             mark("files")
             plot_run(result, tmp / "summary.png")
             mark("plot")
-            if mode != "memory":
-                import shutil
-
-                shutil.rmtree(tmp / "log.spool")
+            shutil.rmtree(tmp / spool, ignore_errors=True)
     return {"stages": stages}
 
 
@@ -135,7 +142,7 @@ def main(argv: list[str] | None = None) -> int:
                 r = _run_child(["stages", ctrl, f"{s:g}", a.mode])
                 print(f"{ctrl}, {s:g} s, {a.mode}:")
                 for st in r["stages"]:
-                    print(f"  {st['stage']:14s} RSS {st['VmRSS']:8.1f} MB   peak "
+                    print(f"  {st['stage']:18s} RSS {st['VmRSS']:8.1f} MB   peak "
                           f"{st['VmHWM']:8.1f} MB")
             else:
                 r = _run_child(["cli", ctrl, f"{s:g}"])
