@@ -214,6 +214,8 @@ def run_scenario(
     controller_dir: str | Path | None = None,
     progress: Callable[[float, float], None] | None = None,
     config_overrides: dict | None = None,
+    stream_dir: str | Path | None = None,
+    chunk_rows: int | None = None,
 ) -> RunResult:
     """Simulate one scenario and return its logged signals and metadata.
 
@@ -232,7 +234,18 @@ def run_scenario(
         ``progress(t, duration)`` about once a simulated second.
     config_overrides : dict, optional
         Fields of :class:`~pals_mj.sim.config.SimConfig` to override.
+    stream_dir : str or Path, optional
+        Stream the log to this folder in chunks (:mod:`pals_mj.sim.spool`) so that
+        memory does not grow with the run; the result then reads its signals from
+        there, one at a time. Default: the log is held in memory.
+    chunk_rows : int, optional
+        Rows per chunk when streaming (default :data:`pals_mj.sim.log.CHUNK_ROWS`).
     """
     sim = build_simulation(scenario, controller, vehicle=vehicle, controller_dir=controller_dir,
                            config_overrides=config_overrides)
-    return sim.run(progress=progress)
+    if stream_dir is None:
+        return sim.run(progress=progress)
+    from pals_mj.sim.log import CHUNK_ROWS
+
+    return sim.run(progress=progress, stream_dir=stream_dir,
+                   chunk_rows=CHUNK_ROWS if chunk_rows is None else chunk_rows)
