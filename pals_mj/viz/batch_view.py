@@ -17,11 +17,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import rerun as rr
 import rerun.blueprint as rrb
 from rerun.chunk import Chunk, RrdReader
 
-from pals_mj.viz.recording import DEFAULT_APP_ID, TIMELINE, recording_id_for
+from pals_mj.viz.recording import DEFAULT_APP_ID, TIMELINE, recording_id_for, save_chunks
 
 __all__ = ["RunEntry", "BatchViewError", "batch_runs", "select_runs", "run_entity",
            "side_by_side_blueprint", "write_side_by_side", "PANELS", "MAX_RUNS_UNASKED"]
@@ -234,15 +233,5 @@ def write_side_by_side(runs: list[RunEntry], path: str | Path, *,
         pad = 0.05 * (hi - lo) if hi > lo else max(abs(hi), 1.0) * 0.05
         y_ranges[title] = (lo - pad, hi + pad)
     key = hashlib.sha256("+".join(r.run_id for r in runs).encode()).hexdigest()
-    rec = rr.RecordingStream(app_id, recording_id=recording_id_for(f"side-by-side {key}"),
-                             send_properties=False,
-                             batcher_config=rr.ChunkBatcherConfig.NEVER())
-    rec.set_log_time_enabled(False)
-    rec.set_log_tick_enabled(False)
-    rec.save(str(path), default_blueprint=side_by_side_blueprint(runs, signals, y_ranges))
-    try:
-        rr.send_chunks(chunks, recording=rec)
-        rec.flush()
-    finally:
-        rec.disconnect()
-    return path
+    return save_chunks(path, chunks, app_id, recording_id_for(f"side-by-side {key}"),
+                       side_by_side_blueprint(runs, signals, y_ranges))

@@ -364,14 +364,19 @@ def record_run(
     path.parent.mkdir(parents=True, exist_ok=True)
     if blueprint is None or blueprint is True:
         blueprint = default_blueprint(names)
+    return save_chunks(path, chunks, app_id, recording_id or _recording_id(result),
+                       blueprint or None)
+
+
+def save_chunks(path: Path, chunks, app_id: str, recording_id: str, blueprint=None) -> Path:
+    """Write ready chunks to the .rrd ``path`` (one stream, optional default blueprint)."""
     # No batcher: the chunks are whole already (one per entity and kind), so the same run
     # gives the same chunks (a time-based batcher merges them differently each time).
-    rec = rr.RecordingStream(app_id, recording_id=recording_id or _recording_id(result),
-                             send_properties=False,
+    rec = rr.RecordingStream(app_id, recording_id=recording_id, send_properties=False,
                              batcher_config=rr.ChunkBatcherConfig.NEVER())
     rec.set_log_time_enabled(False)
     rec.set_log_tick_enabled(False)
-    rec.save(str(path), default_blueprint=blueprint or None)
+    rec.save(str(path), default_blueprint=blueprint)
     try:
         rr.send_chunks(chunks, recording=rec)
         rec.flush()
