@@ -42,7 +42,12 @@ import numpy as np
 
 from pals_mj.controllers.io import ControllerFile, save_controller
 from pals_mj.controllers.synthesis.linear_model import OUTPUT_NAMES, full_car_perturbed
-from pals_mj.controllers.synthesis.ride import _freq_resp, ride_response, road_velocity_psd
+from pals_mj.controllers.synthesis.ride import (
+    _freq_resp,
+    ride_response,
+    road_velocity_psd,
+    two_track_psd,
+)
 from pals_mj.controllers.synthesis.youla import (
     QDesign,
     car_force_to_outputs,
@@ -87,7 +92,7 @@ class Problem:
 
     def __init__(self, lep, nf: int = 300):
         self.lep = lep
-        v = 100 / 3.6
+        v = self.v = 100 / 3.6
         f = np.geomspace(0.3, 78.0, nf)
         self.f, self.df, self.om = f, np.gradient(f), 2 * np.pi * f
         self.gv = road_velocity_psd("C", v)
@@ -114,7 +119,10 @@ class Problem:
 
     # -- spectra -----------------------------------------------------------
     def _ms(self, a: np.ndarray, b: np.ndarray, w: np.ndarray | None = None) -> float:
-        p = self.gv * (abs(a) ** 2 + abs(b) ** 2 + 2 * np.sqrt(self.coh) * np.real(a * np.conj(b)))
+        """Mean square of a left/right response pair (rear delay already in a, b)."""
+        z = np.zeros_like(a)
+        p = two_track_psd(np.stack([a, b, z, z], axis=-1), self.f, 0.0, self.gv,
+                          speed_m_s=self.v)
         return float(np.sum(p * self.df * (1.0 if w is None else w)))
 
     def _figs_raw(self, oL, oR, uL, uR) -> dict:

@@ -115,9 +115,9 @@ def car_force_to_outputs(
     g = ct.ss(car.A, car.B[:, _FORCE_INPUTS], car.C[rows], car.D[rows][:, _FORCE_INPUTS])
     if not actuator_lag:
         return g
-    bw = 2 * np.pi * lep.torque_bandwidth_Hz
-    lag = ct.ss(-bw * np.eye(4), bw * np.eye(4), np.eye(4), np.zeros((4, 4)))
-    return g * lag
+    from pals_mj.controllers.synthesis.plant import actuator_lag as lag_of
+
+    return g * ct.append(*([lag_of(lep)] * 4))
 
 
 def controller_from_q(lep: LinearEquivalentParams, q: QDesign) -> ct.StateSpace:
