@@ -11,26 +11,29 @@ Procedure (repeatable; this script is it):
    double high-pass at 0.5 Hz (slow road warp is no road-holding objective),
    flat to 20 Hz, with a wheel-hop peak at 10.5 Hz; comfort weights shaped
    as a double high-pass and two lightly damped second-order low-passes at
-   5 Hz (binding 1-8 Hz, not at the 11.4 Hz invariant point), pitch at 0.5x
+   ``lp_cm_hz`` (searched; binding 2-6 Hz, not at the 11.4 Hz invariant point), pitch at 0.5x
    and roll at 0.45x the heave weight; optionally a stroke weight W_ls on
    Delta l_s (low-pass 2 Hz, double high-pass 0.3 Hz); the 25 Hz torque lag
    inside the plant; Delta l_s not measured.
 2. **Search** over named scalars (``GRID``) -- ``c_cmv`` (comfort gain),
    ``c_hop`` (wheel-hop peak), ``c_tdf`` (front/rear tire weight),
-   ``hp_cm_hz`` (comfort high-pass corner), ``c_ls`` (stroke gain; ``c_td``
-   fixed) -- on a grid. Each design: H-inf synthesis on the nominal plant,
+   ``lp_cm_hz`` (comfort low-pass corner; ``hp_cm_hz``, ``c_ls`` and
+   ``c_td`` fixed at the first search's choice) -- on a grid. Each design:
+   H-inf synthesis on the nominal plant,
    then the linear closed loop on class C at 100 km/h
    (``controllers.synthesis.ride``; tracks exponentially coherent, as the
    Scenario's road) at M_s = 2403, 2700, 2997 kg: 4 Hz band (3.5-4.5 Hz)
    z_s'' reduction vs passive, RMS z_s'', worst-corner RMS Delta l_t and
    Delta l_s / passive, RMS rocker torque.
 3. **Choice rule**: among designs with a stable controller, RMS torque
-   <= 115 N m, RMS Delta l_t <= 1.15 x passive and RMS Delta l_s <= 1.15 x
-   passive, maximize the worst-payload 4 Hz reduction; ties by lower
-   Delta l_t. The torque and stroke limits are calibrated on MuJoCo runs
-   (docs/weights.md): linear 110-115 N m gave 0.3-0.6 % saturation, 122 N m
-   1.1 %; a linear stroke ratio of 1.19 touched a bump stop at 2403 kg,
-   1.135 did not.
+   <= 115 N m, RMS Delta l_t <= 1.02 x passive, RMS Delta l_s <= 1.15 x
+   passive and RMS z_s'' <= -33 % at every payload, maximize the
+   worst-payload 4 Hz reduction; ties by lower Delta l_t. The limits are
+   calibrated on MuJoCo runs (docs/weights.md): linear 110-115 N m gave
+   0.3-0.7 % saturation, 122 N m 1.1 %; a linear stroke ratio of 1.19
+   touched a bump stop at 2403 kg, 1.135 did not; the car's Delta l_t runs
+   0.015 above the linear figure and its RMS z_s'' reduction ~2 points
+   below (issue 9's bars: 1.05 and -30 %).
 4. **Normalization**: every cost weight divided by the chosen design's gamma,
    so the default set has gamma = 1 (the controller is unchanged: gamma is
    homogeneous in the cost scaling).
@@ -60,18 +63,29 @@ from pals_mj.vehicle.linear_equivalent import linear_equivalent
 
 OUT = Path(__file__).resolve().parents[1] / "docs" / "bench_weights.md"
 GRID = {
-    "c_cmv": (40.0, 45.0, 50.0, 55.0, 60.0),
+    "c_cmv": (35.0, 38.0, 40.0, 42.0, 45.0),
     "c_td": (1000.0,),
-    "c_hop": (1.3, 1.5, 2.0),
-    "c_tdf": (1.0, 1.15),
-    "hp_cm_hz": (1.2, 2.0),
-    "c_ls": (0.0, 100.0, 150.0),
+    "c_hop": (2.0, 2.25, 2.5),
+    "c_tdf": (1.0, 1.08, 1.15),
+    "hp_cm_hz": (2.0,),
+    "c_ls": (100.0,),
+    "lp_cm_hz": (4.0, 4.5, 5.0),
 }
+"""The second search (issue 9, RMS Delta l_t <= 1.05 x passive): the comfort low-pass
+corner searched, the wheel-hop and front tire weights stronger. The first search
+(c_cmv 40-60, c_hop 1.3-2, c_tdf 1-1.15, hp_cm_hz 1.2-2, c_ls 0-150, lp_cm_hz 5;
+docs/weights.md) chose 50, 1.5, 1, 2, 100 at Delta l_t 1.15 x passive."""
 CHOSEN = DEFAULT_SEARCH_POINT
 """What this script chose (weights.py's ``default`` is it, normalized)."""
 TORQUE_MAX_NM = 115.0
-DLT_MAX = 1.15
+DLT_MAX = 1.02
+"""Issue 9's bar is 1.05 in MuJoCo; the car's front Delta l_t runs 0.015 above the
+linear figure (measured on the first choice, 1.161 vs 1.146, and on this one,
+1.034 vs 1.019), and seeds scatter by ~0.01."""
 DLS_MAX = 1.15
+RMS_ZDD_MAX = -0.33
+"""Issue 9's bar is -30 % in MuJoCo; the car's RMS reduction runs ~2 points short of
+the linear one (measured: -33.2 % vs -35 % at 2403 kg, seed 0)."""
 F_EVAL = np.linspace(0.3, 78.0, 3000)  # the class C road band at 100 km/h (0.011-2.83 cycles/m)
 
 
@@ -121,7 +135,7 @@ def evaluate(lep, w: Weights, passive) -> dict:
 def choose(rows: list[dict]) -> dict | None:
     ok = [r for r in rows if "error" not in r and r["k_max_re"] < 0
           and max(r["torque"]) <= TORQUE_MAX_NM and max(r["dlt"]) <= DLT_MAX
-          and max(r["dls"]) <= DLS_MAX]
+          and max(r["dls"]) <= DLS_MAX and max(r["rms_zdd"]) <= RMS_ZDD_MAX]
     if not ok:
         return None
     return max(ok, key=lambda r: (round(min(r["db4"]), 2), -max(r["dlt"])))
@@ -179,8 +193,8 @@ def main() -> int:
     else:
         lines.append(
             f"Chosen (rule: stable K, RMS torque <= {TORQUE_MAX_NM:g} N m, RMS Delta l_t <= "
-            f"{DLT_MAX:g} x passive, RMS Delta l_s <= {DLS_MAX:g} x passive, max worst-payload "
-            f"4 Hz dB): "
+            f"{DLT_MAX:g} x passive, RMS Delta l_s <= {DLS_MAX:g} x passive, RMS z_s'' <= "
+            f"{100 * RMS_ZDD_MAX:g} %, max worst-payload 4 Hz dB): "
             + ", ".join(f"{k} = {best[k]:g}" for k in keys)
             + f", gamma = {best['gamma']:.4g}; "
             f"the `default` set is it with every cost weight divided by gamma."

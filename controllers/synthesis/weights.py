@@ -431,6 +431,7 @@ def search_family(
     c_ls: float = 0.0,
     scale: float = 1.0,
     name: str = "candidate",
+    lp_cm_hz: float = 5.0,
 ) -> Weights:
     """The weight family of the search (``tools/weight_search.py``, docs/weights.md).
 
@@ -455,12 +456,18 @@ def search_family(
         0 = no stroke cost.
     scale : float
         Multiplies every cost weight (the normalization to gamma = 1).
+    lp_cm_hz : float
+        Corner (Hz) of the comfort weights' two second-order low-passes (zeta 0.3):
+        with the 2 Hz double high-pass the weight peaks just below it, so 4 Hz puts
+        the comfort effort on the paper's 3.5-4.5 Hz band and leaves 6-10 Hz, where
+        body isolation raises tire deflection (the invariant point, docs/weights.md),
+        to the tire weight; 5 Hz was the previous default.
     """
     for k, v in (("c_cmv", c_cmv), ("c_td", c_td), ("c_hop", c_hop), ("c_tdf", c_tdf),
-                 ("hp_cm_hz", hp_cm_hz), ("scale", scale)):
+                 ("hp_cm_hz", hp_cm_hz), ("scale", scale), ("lp_cm_hz", lp_cm_hz)):
         _num(v, k)
     _num(c_ls, "c_ls", allow_zero=True)
-    lp5 = ((5.0, 0.3), (5.0, 0.3))
+    lp = ((lp_cm_hz, 0.3), (lp_cm_hz, 0.3))
     hp_c = (hp_cm_hz, hp_cm_hz)
     hop_z = ((10.5, 0.3 * c_hop),) if c_hop != 1.0 else ()
     hop_p = ((10.5, 0.3),) if c_hop != 1.0 else ()
@@ -474,9 +481,9 @@ def search_family(
         td=WeightTF(c_td * s, zeros=hop_z, poles=((20.0,),) + hop_p, highpass_hz=(0.5, 0.5)),
         td_axle_scale=(c_tdf, 1.0),
         ls=WeightTF(c_ls * scale, poles=((2.0,),), highpass_hz=(0.3, 0.3)) if c_ls > 0 else None,
-        cmv=WeightTF(c_cmv * s, highpass_hz=hp_c, poles=lp5),
-        cmp=WeightTF(0.5 * c_cmv * s, highpass_hz=hp_c, poles=lp5),
-        cmr=WeightTF(0.45 * c_cmv * s, highpass_hz=hp_c, poles=lp5),
+        cmv=WeightTF(c_cmv * s, highpass_hz=hp_c, poles=lp),
+        cmp=WeightTF(0.5 * c_cmv * s, highpass_hz=hp_c, poles=lp),
+        cmr=WeightTF(0.45 * c_cmv * s, highpass_hz=hp_c, poles=lp),
         noise_force_N=0.1,
         delta_scale=(1e-3, 2e-3, 2e-3),
         measurements="no_dl_s",
@@ -486,10 +493,13 @@ def search_family(
 
 
 DEFAULT_SEARCH_POINT: dict[str, float] = {
-    "c_cmv": 50.0, "c_td": 1000.0, "c_hop": 1.5, "c_tdf": 1.0, "hp_cm_hz": 2.0, "c_ls": 100.0,
+    "c_cmv": 40.0, "c_td": 1000.0, "c_hop": 2.0, "c_tdf": 1.15, "hp_cm_hz": 2.0, "c_ls": 100.0,
+    "lp_cm_hz": 4.0,
 }
-"""The search's choice (tools/weight_search.py, docs/bench_weights.md)."""
-DEFAULT_GAMMA_SEARCH = 13.1
+"""The second search's choice (tools/weight_search.py, docs/bench_weights.md; the first
+search chose c_cmv 50, c_hop 1.5, c_tdf 1, lp_cm_hz 5 at RMS Delta l_t 1.15 x passive,
+docs/bench_weights_first.md)."""
+DEFAULT_GAMMA_SEARCH = 11.93
 """gamma of that point before normalization (rounded); the default set divides every
 cost weight by it, so its gamma is ~1."""
 
