@@ -90,6 +90,18 @@ def _band_db(fig_c, fig_p, lo=3.5, hi=4.5) -> float:
 
 CASES = [("mu", m) for m in MASSES] + [("hinf", 2700.0)]
 
+@pytest.mark.parametrize("case", CASES, ids=[f"{c}-{m:.0f}" for c, m in CASES])
+def test_4hz_band_at_least_10_db_below_passive(road, case):
+    db = _band_db(road[case], road[("passive", case[1])])
+    assert db >= 10.0, f"{case}: 3.5-4.5 Hz z_s'' PSD only {db:.2f} dB below passive"
+
+
+@pytest.mark.parametrize("case", CASES, ids=[f"{c}-{m:.0f}" for c, m in CASES])
+def test_rms_heave_acc_at_least_30_percent_below_passive(road, case):
+    ratio = road[case]["rms_z"] / road[("passive", case[1])]["rms_z"]
+    assert np.all(ratio <= 0.70), f"{case}: RMS z_s'' / passive per seed {np.round(ratio, 3)}"
+
+
 def _dlt_ratio(road, case) -> np.ndarray:
     return road[case]["dlt"].mean(axis=0) / road[("passive", case[1])]["dlt"].mean(axis=0)
 
