@@ -33,6 +33,33 @@ def test_pals_synth_regenerates_the_shipped_mu(tmp_path):
     assert mu["order_reduced"] <= 0.55 * mu["order_full"]
 
 
+def test_shipped_mu_has_a_lower_mixed_bound_than_hinf_on_the_same_plant():
+    """Issue 9, mu that earns its name: the shipped PALS-mu (minimax D-K) has a lower
+    mixed (real/complex) robust-performance bound than PALS-H-inf on the same uncertain
+    plant. PALS-H-inf is analysed here on a 60-point grid, which can only *under*state
+    its peak, against mu's figure from its own denser certificate grid (measured on
+    160 points: H-inf 1.280, mu 1.227): the comparison is one-sided in H-inf's favour."""
+    from pals_mj.controllers.synthesis.dk import blocks_from_structure
+    from pals_mj.controllers.synthesis.hinf import lower_lft, single_threaded_blas
+    from pals_mj.controllers.synthesis.mu import default_omega, mu_analysis
+    from pals_mj.controllers.synthesis.pipeline import synthesize_hinf_controller
+    from pals_mj.controllers.synthesis.plant import generalized_plant
+    from pals_mj.controllers.synthesis.weights import resolve_weights
+    from pals_mj.vehicle.linear_equivalent import linear_equivalent
+
+    shipped = load_controller(controller_file_path("mu"))
+    assert shipped.report["dk_method"] == "minimax"
+    w = resolve_weights("default")
+    _cf, extra = synthesize_hinf_controller(weights=w)
+    pu, st = generalized_plant(linear_equivalent(), uncertain=True, weights=w)
+    with single_threaded_blas():
+        n = lower_lft(pu, extra["K"], st.nmeas, st.ncon)
+        mix_h = mu_analysis(n, blocks_from_structure(st), default_omega(160), method="mixed",
+                            lower=False)
+    mix_mu = shipped.report["mu"]["mu_mixed_reduced"]
+    assert mix_mu < 0.97 * mix_h.peak, (mix_mu, mix_h.peak)
+
+
 def test_mu_schemes_build_from_the_shipped_file():
     for name in ("mu", "pid-mu"):
         c = make_controller(name)

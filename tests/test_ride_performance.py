@@ -108,10 +108,10 @@ def _dlt_ratio(road, case) -> np.ndarray:
 
 @pytest.mark.parametrize("case", CASES, ids=[f"{c}-{m:.0f}" for c, m in CASES])
 def test_rms_tire_deflection_within_5_percent_of_passive(road, case):
-    """Measured worst corner 1.031 / 1.004 / 0.987 at 2403 / 2700 / 2997 kg (the
-    second weight search, docs/weights.md; the first default gave 1.16 / 1.13 / 1.10
-    and this was a strict xfail). The goal, not above passive, is missed by 3 % at
-    the light car."""
+    """Measured worst corner, PALS-mu (minimax D-K) 1.024 / 1.003 / 0.986 at 2403 /
+    2700 / 2997 kg, PALS-H-inf 1.005 at 2700 kg (the second weight search,
+    docs/weights.md; the first default gave 1.16 / 1.13 / 1.10 and this was a strict
+    xfail). The goal, not above passive, is missed by 2.4 % at the light car."""
     ratio = _dlt_ratio(road, case)
     assert ratio.max() <= 1.05, f"{case}: RMS dl_t / passive per corner {np.round(ratio, 3)}"
 
@@ -209,7 +209,7 @@ def test_bump_ptp_halved_and_independent_of_run_length(bump, mass):
 
 @pytest.mark.parametrize("mass", MASSES)
 def test_the_witness_halves_the_bump_too(bump, mass):
-    """Measured 52 / 51 / 51 % (PALS-mu 74 / 72 / 71 %): it is designed to the class C bars,
+    """Measured 52 / 51 / 51 % (PALS-mu 71 / 70 / 69 %): it is designed to the class C bars,
     and the bump is where it pays for them."""
     gain = 1 - bump[("witness", mass, 0.0)] / bump[("passive", mass, 0.0)]
     assert gain >= 0.50, f"{mass:.0f} kg: PTP z_s'' only {100 * gain:.0f} % lower"

@@ -47,6 +47,16 @@ def test_default_set_is_the_search_choice_normalized():
         "e_F_FL", "e_F_FR", "e_F_RL", "e_F_RR", "y_zdd_s", "y_thdd", "y_phdd")
 
 
+@pytest.mark.parametrize("name", ["default", "first-search"])
+def test_named_search_sets_have_gamma_one(name):
+    """Each named search set is its search's choice divided by that design's gamma
+    (11.93 and 13.1, rounded), so its own H-inf synthesis gives gamma = 1 within the
+    rounding and the bisection tolerance: the normalization is real, not a label."""
+    p, st = generalized_plant(linear_equivalent(), weights=weight_set(name))
+    _k, _cl, gamma, _rep = hinf_synthesis(p, st.nmeas, st.ncon)
+    assert gamma == pytest.approx(1.0, abs=0.01)
+
+
 def test_weight_tf_factors_and_response():
     w = WeightTF(2.0, zeros=((1.0,),), poles=((10.0, 0.5),), highpass_hz=(0.1,))
     om = np.array([0.01, 1.0, 60.0])

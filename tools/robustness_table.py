@@ -13,7 +13,8 @@ uncertain plant ``F_l(P_unc, K)``:
 
 Run::
 
-    .venv/bin/python tools/robustness_table.py [WEIGHTS]   # name or file; writes nothing
+    .venv/bin/python tools/robustness_table.py [WEIGHTS] [--minimax]  # writes nothing
+    # --minimax adds the `--dk minimax` mu controller
 """
 
 from __future__ import annotations
@@ -37,7 +38,8 @@ from pals_mj.controllers.synthesis.weights import resolve_weights
 from pals_mj.vehicle.linear_equivalent import linear_equivalent
 
 
-def table(weights: str = "default") -> list[str]:
+def table(weights: str = "default", kinds: tuple[str, ...] = ("hinf", "mu")) -> list[str]:
+    """Rows for ``kinds``: ``hinf``, ``mu`` (classic D-K, shipped), ``mu-minimax``."""
     lep = linear_equivalent()
     w = resolve_weights(weights)
     lines = [
@@ -46,10 +48,13 @@ def table(weights: str = "default") -> list[str]:
         "| synthesis s | analysis s |",
         "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
-    for kind in ("hinf", "mu"):
+    for kind in kinds:
         t1 = time.perf_counter()
-        syn = synthesize_hinf_controller if kind == "hinf" else synthesize_mu_controller
-        _cf, extra = syn(weights=w)
+        if kind == "hinf":
+            _cf, extra = synthesize_hinf_controller(weights=w)
+        else:
+            dk = "minimax" if kind == "mu-minimax" else "classic"
+            _cf, extra = synthesize_mu_controller(weights=w, dk_method=dk)
         t_syn = time.perf_counter() - t1
         k = extra["K"]
         pu, st = generalized_plant(lep, uncertain=True, weights=w)
@@ -84,4 +89,6 @@ def table(weights: str = "default") -> list[str]:
 
 
 if __name__ == "__main__":
-    table(sys.argv[1] if len(sys.argv) > 1 else "default")
+    args = [a for a in sys.argv[1:] if a != "--minimax"]
+    extra = ("mu-minimax",) if "--minimax" in sys.argv[1:] else ()
+    table(args[0] if args else "default", ("hinf", "mu") + extra)

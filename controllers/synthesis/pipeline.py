@@ -168,16 +168,17 @@ def synthesize_mu_controller(
     lep: LinearEquivalentParams | None = None,
     weights: Weights | str | None = None,
     warm_start: bool = True,
-    dk_method: str = "classic",
+    dk_method: str = "minimax",
 ) -> tuple[ControllerFile, dict]:
     """PALS-mu: D-K iteration on the uncertain plant, reduced; ``M K`` as a file.
 
-    ``dk_method``: ``"classic"`` (the shipped default: order-1 D fits, complex
-    bound, reduction within 2 %) or ``"minimax"`` (below). On the default set
-    classic D-K keeps its warm start (no scaled step beats it), so PALS-mu is
-    PALS-H-inf reduced; minimax D-K lowers mixed mu (1.261 -> 1.248 whole axis)
-    but the car's stroke rises 8-11 % and a lower arm touches its stop at
-    2403 kg (docs/weights.md): judged on the car, classic ships.
+    ``dk_method``: ``"minimax"`` (the shipped default, below) or ``"classic"``
+    (order-1 D fits, complex bound, reduction within 2 %). On the default set
+    classic D-K keeps its warm start (no scaled step beats it), so it returns
+    PALS-H-inf reduced; minimax D-K lowers the mixed bound 1.280 -> 1.227 and
+    the complex one 1.356 -> 1.288, and in MuJoCo meets every issue-9 ride bar
+    (docs/weights.md). On the first search's set it also lowered mixed mu but a
+    lower arm touched its stop at 2403 kg, and classic shipped then.
 
     ``warm_start``: the first K-step is PALS-H-inf's controller (nominal synthesis)
     instead of an H-inf synthesis on the unscaled uncertain plant, so D-K starts

@@ -504,18 +504,33 @@ DEFAULT_GAMMA_SEARCH = 11.93
 cost weight by it, so its gamma is ~1."""
 
 
+FIRST_SEARCH_POINT: dict[str, float] = {
+    "c_cmv": 50.0, "c_td": 1000.0, "c_hop": 1.5, "c_tdf": 1.0, "hp_cm_hz": 2.0, "c_ls": 100.0,
+    "lp_cm_hz": 5.0,
+}
+"""The first search's choice (docs/bench_weights_first.md): the default set until the
+second search; kept as the named set ``first-search`` for comparisons."""
+FIRST_GAMMA_SEARCH = 13.1
+
+
 def _default_set() -> Weights:
     return search_family(**DEFAULT_SEARCH_POINT, scale=1.0 / DEFAULT_GAMMA_SEARCH, name="default")
 
 
-_SETS = {"paper": Weights, "default": _default_set}
+def _first_search_set() -> Weights:
+    return search_family(**FIRST_SEARCH_POINT, scale=1.0 / FIRST_GAMMA_SEARCH,
+                         name="first-search")
+
+
+_SETS = {"paper": Weights, "default": _default_set, "first-search": _first_search_set}
 WEIGHT_SET_NAMES: tuple[str, ...] = tuple(_SETS)
 DEFAULT_WEIGHT_SET = "default"
 """The set ``pals synth`` uses (and the shipped hinf.json / mu.json)."""
 
 
 def weight_set(name: str) -> Weights:
-    """A named weight set: ``"paper"`` (as printed) or ``"default"`` (ours)."""
+    """A named weight set: ``"paper"`` (as printed), ``"default"`` (ours) or
+    ``"first-search"`` (our previous default, docs/weights.md)."""
     if name not in _SETS:
         raise WeightsError(f"weight set {name!r} unknown; named sets: {list(WEIGHT_SET_NAMES)}")
     return _SETS[name]()

@@ -69,10 +69,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--dk",
         choices=DK_METHODS,
-        default="classic",
-        help="D-K method for --kind mu: classic (default, shipped) or minimax (D fits "
-        "that follow resonant D scales, K-steps judged by mixed mu; lower mixed mu, more "
-        "stroke in the car, ~3 min; docs/mu_synthesis.md)",
+        default="minimax",
+        help="D-K method for --kind mu: minimax (default, shipped: D fits that follow "
+        "resonant D scales, K-steps judged by mixed mu; ~3-5 min) or classic (order-1 D "
+        "fits; on the default set it keeps PALS-H-inf reduced; docs/mu_synthesis.md)",
     )
     parser.add_argument(
         "--rtol",
@@ -114,8 +114,8 @@ def main(args: argparse.Namespace) -> int:
         if args.report:
             plot_sigma(extra["CL"], out / "hinf_sigma.png", cf.report["gamma"])
     if "mu" in kinds:
-        dk = getattr(args, "dk", "classic")
-        took = "about half a minute" if dk == "classic" else "about three minutes"
+        dk = getattr(args, "dk", "minimax")
+        took = "about half a minute" if dk == "classic" else "three to five minutes"
         print(f"mu: D-K iteration, {dk} ({took})...", flush=True)
         cf, extra = synthesize_mu_controller(weights=wts, dk_method=dk)
         path = save_controller(out / "mu.json", cf)
