@@ -175,3 +175,13 @@ def test_pals_synth_weights_file_and_an_old_11_input_file_still_runs(tmp_path):
     d.reset(1e-3)
     assert d.input_names == measurement_names("no_dl_s")
     assert np.all(d.step(m) == 0.0)
+
+
+def test_pals_synth_bad_weights_is_one_line_and_writes_nothing(tmp_path, capsys):
+    parser = argparse.ArgumentParser()
+    cli_synth.add_arguments(parser)
+    out = tmp_path / "out"
+    rc = cli_synth.main(parser.parse_args(["--weights", "nonsense", "--out-dir", str(out)]))
+    err = capsys.readouterr().err
+    assert rc == 2 and "--weights" in err and "first-search" in err
+    assert not out.exists()

@@ -12,6 +12,7 @@ test checks this). ``--kind all`` writes both ``hinf.json`` and ``mu.json``.
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 from pals_mj.controllers.io import save_controller
@@ -26,6 +27,7 @@ from pals_mj.controllers.synthesis.ride_report import write_ride_report
 from pals_mj.controllers.synthesis.weights import (
     DEFAULT_WEIGHT_SET,
     WEIGHT_SET_NAMES,
+    WeightsError,
     resolve_weights,
 )
 
@@ -94,11 +96,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def main(args: argparse.Namespace) -> int:
     """Run ``pals synth``; returns the exit status."""
+    try:  # before anything is written: a bad --weights is one line, exit 2
+        wts = resolve_weights(args.weights)
+    except WeightsError as e:
+        print(f"pals synth: error: --weights: {e}", file=sys.stderr)
+        return 2
     out = _assets_dir() if args.assets else Path(args.out_dir)
     out.mkdir(parents=True, exist_ok=True)
     synthesized: dict[str, object] = {}
     implemented: dict[str, object] = {}
-    wts = resolve_weights(args.weights)
     kinds = ("hinf", "mu") if args.kind == "all" else (args.kind,)
     if "hinf" in kinds:
         cf, extra = synthesize_hinf_controller(weights=wts, rtol=args.rtol)
