@@ -45,6 +45,11 @@ __all__ = [
     "FORCE_SENSOR_STRIDE",
     "STRUT_VEL_OFFSET",
     "strut_vel_slice",
+    "MEAS_SCALARS",
+    "MEAS_CORNERS",
+    "MEAS_INDEX",
+    "N_MEAS",
+    "meas_row_columns",
     "quat_to_rpy",
 ]
 
@@ -79,6 +84,44 @@ def _columns() -> dict[str, slice | int]:
 #: Column (int) or columns (slice of 4) of each signal in a row.
 COLUMNS: dict[str, slice | int] = _columns()
 N_COLUMNS: int = len(SCALAR_SIGNALS) + 4 * len(CORNER_SIGNALS)
+
+# ------------------------------------------------------ measurement vector
+# What a compiled control law reads (pals_mj.interface.CompiledLaw): the fields of
+# pals_mj.interface.Measurements in order, each corner field as 4 entries. The
+# three accelerations are consecutive (heave, pitch, roll), so a law can take them
+# as one slice.
+MEAS_SCALARS: tuple[str, ...] = (
+    "t", "heave_acc", "pitch_acc", "roll_acc", "pitch", "roll", "pitch_rate", "roll_rate",
+    "heave_vel", "speed", "lateral_acc", "longitudinal_acc",
+)
+MEAS_CORNERS: tuple[str, ...] = ("susp_defl", "tire_defl", "rocker_angle", "rocker_torque",
+                                 "beta")
+
+
+def _meas_index() -> dict[str, slice | int]:
+    idx: dict[str, slice | int] = {n: i for i, n in enumerate(MEAS_SCALARS)}
+    base = len(MEAS_SCALARS)
+    for j, n in enumerate(MEAS_CORNERS):
+        idx[n] = slice(base + 4 * j, base + 4 * j + 4)
+    return idx
+
+
+#: Entry (int) or entries (slice of 4) of each measurement in the vector.
+MEAS_INDEX: dict[str, slice | int] = _meas_index()
+N_MEAS: int = len(MEAS_SCALARS) + 4 * len(MEAS_CORNERS)
+
+
+def meas_row_columns() -> list[int]:
+    """For each entry of the measurement vector after ``t``, its column in the signal row
+    (the vector is the row's measured signals; entry 0, the time, is not in the row)."""
+    cols: list[int] = []
+    for n in MEAS_SCALARS[1:]:
+        cols.append(COLUMNS[n])
+    for n in MEAS_CORNERS:
+        s = COLUMNS[n]
+        cols.extend(range(s.start, s.stop))
+    return cols
+
 
 # ------------------------------------------------- force-element output row
 OUT_FRC_START = 0

@@ -17,8 +17,8 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-__all__ = ["Measurements", "Controller", "Driver", "VehicleState", "DriverCommand",
-           "CommandDriver"]
+__all__ = ["Measurements", "Controller", "CompiledController", "Driver", "VehicleState",
+           "DriverCommand", "CommandDriver"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -73,6 +73,40 @@ class Controller(Protocol):
     def reset(self, control_period_s: float) -> None: ...
 
     def step(self, meas: Measurements) -> np.ndarray: ...
+
+
+@runtime_checkable
+class CompiledController(Protocol):
+    """A :class:`Controller` whose law can also run inside the compiled loop.
+
+    ``compiled_law()`` is asked after the first control step (so a controller sets
+    its switch-on state in Python) and returns ``None`` (run ``step`` in Python) or
+    an object with
+
+    * ``function``: a ctypes function with the C signature
+      ``int64 law(double *meas, double *f, int64 *i, double *out)`` -- ``meas`` the
+      measurement vector (the fields of :class:`Measurements` in the layout
+      :data:`pals_mj.conventions.MEAS_INDEX`), ``f`` and ``i`` the law's own
+      buffers (parameters and state, updated in place), ``out`` the four torque
+      demands (N m) it writes; it returns 0, or a nonzero code for a measurement
+      it cannot use (the run then stops with that code);
+    * ``f`` (float64) and ``i`` (int64): those buffers, C-contiguous;
+    * ``store()``: writes the buffers' state back into the controller, so ``step``
+      continues where the compiled law stopped.
+
+    A C function pointer keeps the loop free of any controller: one compiled (and
+    cached) loop calls every law. The built-in schemes give
+    :class:`pals_mj.controllers.runtime.kernels.PackedLaw` (a numba ``cfunc``);
+    the same controller gives the same run either way (tests/test_compiled_loop.py).
+    """
+
+    name: str
+
+    def reset(self, control_period_s: float) -> None: ...
+
+    def step(self, meas: Measurements) -> np.ndarray: ...
+
+    def compiled_law(self): ...
 
 
 @runtime_checkable

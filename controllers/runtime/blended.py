@@ -19,11 +19,16 @@ controller's own delivered force.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from pals_mj.controllers.runtime.lti import LTIController
 from pals_mj.controllers.runtime.pid import PIDAttitudeController
 from pals_mj.interface import Measurements
+
+if TYPE_CHECKING:
+    from pals_mj.controllers.runtime.kernels import PackedLaw
 
 __all__ = ["BlendedController"]
 
@@ -72,3 +77,18 @@ class BlendedController:
         t = np.asarray(meas.beta, dtype=float) * f
         lim = self.robust.torque_limit_Nm
         return np.clip(t, -lim, lim)
+
+    def compiled_law(self) -> PackedLaw | None:
+        """The compiled form of :meth:`step` (:mod:`~pals_mj.controllers.runtime.kernels`)."""
+        from pals_mj.controllers.runtime.kernels import (
+            LAW_BLEND_FEEDFORWARD,
+            LAW_BLEND_TRACKED,
+            PackedLaw,
+        )
+
+        if (type(self).step is not BlendedController.step
+                or type(self.pid).torque_demand is not PIDAttitudeController.torque_demand
+                or self.pid._dt <= 0.0 or not self.robust.compiled_ready):
+            return None
+        code = LAW_BLEND_TRACKED if self.reference == "tracked" else LAW_BLEND_FEEDFORWARD
+        return PackedLaw(code, pid=self.pid, lti=self.robust)

@@ -39,6 +39,7 @@ its reference (the two agree to round-off: tests/test_controller_io.py).
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import control as ct
 import numba
@@ -47,6 +48,9 @@ import numpy as np
 from pals_mj.controllers.io import MEAS_NAMES
 from pals_mj.controllers.runtime.limits import torque_limit_Nm as torque_limit
 from pals_mj.interface import Measurements
+
+if TYPE_CHECKING:
+    from pals_mj.controllers.runtime.kernels import PackedLaw
 
 __all__ = ["LTIController", "measurement_vector", "measurement_selector"]
 
@@ -97,14 +101,22 @@ def measurement_vector(meas: Measurements, f_ref: np.ndarray | None = None) -> n
 
 @numba.njit(cache=True)
 def _affine(m, n, x, y, out):
-    """out = m x + n y (loops: no temporaries)."""
+    """out = m x + n y, each out[i] summed over x then y in index order.
+
+    Column by column (axpy), so the inner loop runs down a column: with the
+    matrices in Fortran order (as :meth:`LTIController.reset` stores them) it is
+    contiguous and vectorizes across the rows, while each row's sum keeps its
+    order -- the same rounding as a row-by-row dot product."""
     for i in range(out.size):
-        s = 0.0
-        for j in range(x.size):
-            s += m[i, j] * x[j]
-        for j in range(y.size):
-            s += n[i, j] * y[j]
-        out[i] = s
+        out[i] = 0.0
+    for j in range(x.size):
+        xj = x[j]
+        for i in range(out.size):
+            out[i] += m[i, j] * xj
+    for j in range(y.size):
+        yj = y[j]
+        for i in range(out.size):
+            out[i] += n[i, j] * yj
 
 
 @numba.njit(cache=True)
@@ -197,7 +209,8 @@ class LTIController:
                     f"control_period_s = {dt} differs from the controller's sample time "
                     f"{self.sys.dt}"
                 )
-            self._abcd = tuple(np.ascontiguousarray(m, dtype=float)
+            # Fortran order: the compiled kernel's column-by-column products (_affine)
+            self._abcd = tuple(np.asfortranarray(m, dtype=float)
                                for m in (sd.A, sd.B, sd.C, sd.D))
             self._dt = dt
         self._x = np.zeros(self.sys.nstates)
@@ -278,3 +291,18 @@ class LTIController:
     def step(self, meas: Measurements) -> np.ndarray:
         """Torque demands (N m), no force reference (PALS-H-inf / PALS-mu)."""
         return self.step_with_reference(meas, None)
+
+    @property
+    def compiled_ready(self) -> bool:
+        """Whether the compiled law can take over: compiled, reset, and past its first
+        step (the switch-on state is set in Python)."""
+        return self.compiled and self._started and self._abcd is not None
+
+    def compiled_law(self) -> PackedLaw | None:
+        """The compiled form of :meth:`step` (:mod:`~pals_mj.controllers.runtime.kernels`),
+        on this object's state, updated in place; None before the first step."""
+        from pals_mj.controllers.runtime.kernels import LAW_LTI, PackedLaw
+
+        if type(self).step is not LTIController.step or not self.compiled_ready:
+            return None
+        return PackedLaw(LAW_LTI, lti=self)

@@ -3,10 +3,14 @@
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from pals_mj.interface import Measurements
+
+if TYPE_CHECKING:
+    from pals_mj.controllers.runtime.kernels import PackedLaw
 
 __all__ = ["PassiveController", "Passive"]
 
@@ -24,6 +28,14 @@ class PassiveController:
     def step(self, meas: Measurements) -> np.ndarray:
         """Four zeros (N m)."""
         return np.zeros(4)
+
+    def compiled_law(self) -> PackedLaw | None:
+        """The compiled form of :meth:`step` (:mod:`~pals_mj.controllers.runtime.kernels`)."""
+        from pals_mj.controllers.runtime.kernels import LAW_PASSIVE, PackedLaw
+
+        if type(self).step is not PassiveController.step:
+            return None  # a subclass with its own law runs in Python
+        return PackedLaw(LAW_PASSIVE)
 
 
 #: The first name of this class (kept for existing imports).

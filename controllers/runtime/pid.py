@@ -49,11 +49,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from pals_mj.controllers.runtime.limits import torque_limit_Nm as torque_limit
 from pals_mj.interface import Controller, Measurements
+
+if TYPE_CHECKING:
+    from pals_mj.controllers.runtime.kernels import PackedLaw
 
 __all__ = [
     "PID_FORMS",
@@ -195,6 +199,15 @@ class PIDAttitudeController:
     def step(self, meas: Measurements) -> np.ndarray:
         """Rocker torque demands (N m)."""
         return self.torque_demand(meas)
+
+    def compiled_law(self) -> PackedLaw | None:
+        """The compiled form of :meth:`step` (:mod:`~pals_mj.controllers.runtime.kernels`);
+        its levelling references are this object's, updated in place."""
+        from pals_mj.controllers.runtime.kernels import LAW_PID, PackedLaw
+
+        if type(self).step is not PIDAttitudeController.step or self._dt <= 0.0:
+            return None
+        return PackedLaw(LAW_PID, pid=self)
 
 
 def with_form(controller: Controller, form: str) -> Controller:

@@ -69,7 +69,7 @@ class StraightLineDriver:
         torque = p.speed_kp_Nm_per_mps * err + p.speed_ki_Nm_per_m * self.integral
         v = max(p.min_speed_m_per_s, abs(speed))
         w, z = p.lateral_bandwidth_rad_s, p.lateral_damping
-        delta = -(self.wheelbase / v**2) * (2 * z * w * v * yaw + w * w * (y - self.y_ref))
+        delta = -(self.wheelbase / (v * v)) * (2 * z * w * v * yaw + w * w * (y - self.y_ref))
         rack = -delta * p.steering_arm_m
         rack = max(-p.max_rack_m, min(p.max_rack_m, rack))
         return torque, rack

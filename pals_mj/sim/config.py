@@ -39,6 +39,10 @@ class SimConfig:
     max_loop_gap_m: float = 1e-4
     """Bound on the loop-closure gap (m): beyond it the linkage is no longer the
     model's (a road too rough for the speed, docs/roads.md) and the run stops."""
+    compiled_loop: bool = True
+    """Run the control periods in the compiled kernel (:mod:`pals_mj.sim.compiled`)
+    where every part of the run has a compiled form; False: always the Python loop.
+    Both give the same run (tests/test_compiled_loop.py)."""
 
     def __post_init__(self) -> None:
         check = check_range
@@ -65,6 +69,8 @@ class SimConfig:
             raise ParameterError(f"driver = {self.driver!r} must be a DriverParams")
         if not isinstance(self.sensors, SensorSpec):
             raise ParameterError(f"sensors = {self.sensors!r} must be a SensorSpec")
+        if not isinstance(self.compiled_loop, bool):
+            raise ParameterError(f"compiled_loop = {self.compiled_loop!r} must be True or False")
         if not isinstance(self.forces, ForceOptions):
             raise ParameterError(f"forces = {self.forces!r} must be a ForceOptions")
 

@@ -25,20 +25,26 @@ def settle_and_launch(
     wheel_bodies: Sequence[int],
     wheel_dofs: Sequence[int],
     speed_m_per_s: float,
+    physics_steps: Callable[[int], None] | None = None,
 ) -> None:
     """Reset to the design keyframe at ``x_start_m``, settle, then set the launch speed.
 
     The chassis gets the forward speed and every wheel spins at its loaded
     radius over the road under it; the force elements' internal states are
-    reset again so that the run starts from rest in the tread.
+    reset again so that the run starts from rest in the tread. ``physics_steps(n)``,
+    if given, takes the settling steps at once (the compiled loop's kernel) instead
+    of ``physics_step()`` one by one.
     """
     m, d = model, data
     mujoco.mj_resetDataKeyframe(m, d, 0)
     d.qpos[0] = x_start_m
     place_on_road(m, d, road, wheel_bodies)
     reset_elements()
-    for _ in range(settle_steps):
-        physics_step()
+    if physics_steps is not None:
+        physics_steps(settle_steps)
+    else:
+        for _ in range(settle_steps):
+            physics_step()
     v = speed_m_per_s
     d.qvel[:] = 0.0
     d.qvel[0] = v

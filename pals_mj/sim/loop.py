@@ -18,13 +18,18 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from pals_mj.actuator import make_actuator
-from pals_mj.conventions import COLUMNS, N_COLUMNS
-from pals_mj.drivers.steering import rack_of_steering_wheel, steering_wheel_of_rack
+from pals_mj.actuator import PMSMDrive, RockerActuators, make_actuator
+from pals_mj.conventions import COLUMNS, FORCE_SENSOR_STRIDE, N_COLUMNS
+from pals_mj.drivers.steering import (
+    rack_of_steering_wheel,
+    steering_arm_m,
+    steering_wheel_of_rack,
+)
 from pals_mj.drivers.straight import StraightLineDriver
 from pals_mj.interface import CommandDriver, Controller, Driver, Measurements, VehicleState
 from pals_mj.physics.forces import FlatSurface, ForceElements, RoadSurface
 from pals_mj.roads.heightfield import OutsideHeightfieldError
+from pals_mj.sim import compiled as ck
 from pals_mj.sim.config import SimConfig
 from pals_mj.sim.guard import ControllerOutputError, DivergenceGuard, SimulationDiverged
 from pals_mj.sim.launch import settle_and_launch
@@ -136,6 +141,9 @@ class Simulation:
         self.t = 0.0
         self.log: RunLog | None = None
         """The last run's log (its buffers: :attr:`RunLog.nbytes`)."""
+        self._static = self._compiled_static_parts()
+        self.compiled_steps = 0
+        """Control periods of the last run that ran in the compiled loop."""
 
     # ------------------------------------------------------------------ setup
     def _reset_elements(self) -> None:
@@ -152,6 +160,7 @@ class Simulation:
             m, d, x_start_m=cfg.x_start_m,
             settle_steps=int(round(cfg.settle_s / cfg.physics_dt_s)),
             physics_step=self._physics_step, reset_elements=self._reset_elements,
+            physics_steps=self._compiled_physics if self._static is not None else None,
             road=self.road, wheel_bodies=self.wheel, wheel_dofs=self.wheel_dofadr,
             speed_m_per_s=cfg.speed_m_per_s,
         )
@@ -175,6 +184,149 @@ class Simulation:
             tq = self.actuators.step()
         d.ctrl[self._rocker_act_idx] = tq
         mujoco.mj_step2(m, d)
+
+    # ------------------------------------------------------- compiled loop
+    def _compiled_static_parts(self) -> dict | None:
+        """The parts of the compiled loop fixed for this simulation, or None where a part
+        has no compiled form (then every step runs in Python)."""
+        if not self.cfg.compiled_loop or ck.mujoco_step_functions() is None:
+            return None
+        if self.forces._surface is None or self.sensors is not None:
+            return None  # a user's road surface; sensor noise/delay
+        if type(self.actuators) not in (RockerActuators, PMSMDrive):
+            return None
+        try:
+            kind_ids, length0, offset = ck.equality_geometry(self.model)
+        except ValueError:
+            return None
+        m, d = self.model, self.data
+        f = self.forces
+        _, nrow, ncol, x0, y0, dx, dy = f._surface
+        mask = np.zeros(m.nv, dtype=np.bool_)
+        mask[self.wheel_dofadr] = True
+        lo, hi = self.guard.CHASSIS_Z_RANGE_M
+        return {
+            "mjd": (d.qpos, d.qvel, d.qacc, d.xpos, d.xmat, d.sensordata, d.ctrl,
+                    d.xfrc_applied, d.site_xpos, d.ten_length, d.eq_active, d.warning.number),
+            "frc": (f.sensor_idx, f._table, int(nrow), int(ncol), float(x0), float(y0),
+                    float(dx), float(dy), bool(f._flat), f.P, f.tread, f.out, f.dampers,
+                    bool(f.opt.dampers), f.wheel_body, f.damper_act, f.drive_act,
+                    f.drive_share, f.brake_share, f.brake_p),
+            "gap": (kind_ids, length0, offset, np.zeros(max(1, 3 * m.neq))),
+            "guard": (mask, float(self.cfg.max_velocity), float(self.cfg.max_loop_gap_m),
+                      float(lo), float(hi)),
+            "steps": ck.mujoco_step_functions(),
+        }
+
+    def _act_parts(self) -> tuple:
+        a = self.actuators
+        pmsm = isinstance(a, PMSMDrive)
+        return (ck.ACT_PMSM if pmsm else ck.ACT_LAG, float(getattr(a, "alpha", 0.0)), a.torque,
+                a.demand, a.P if pmsm else np.zeros(1), a.S if pmsm else np.zeros((4, 1)),
+                int(a.CURRENT_LOOP_SUBSTEPS) if pmsm else 1, self._rocker_dof,
+                self._rocker_act_idx, np.zeros(4), np.asarray(a.battery_power_W, dtype=float),
+                float(self.vp.actuator.peak_torque_Nm))
+
+    def _compiled_physics(self, n: int) -> None:
+        """``n`` physics steps in the compiled kernel (the settling phase)."""
+        st, m, d = self._static, self.model, self.data
+        dvars = np.array([self.forces.drive_torque_Nm, self.forces.brake_torque_Nm])
+        bad = ck.physics_block(*st["steps"], m._address, d._address, int(n),
+                               float(self.cfg.physics_dt_s), st["mjd"], st["frc"],
+                               self._act_parts(), dvars)
+        if bad >= 0:
+            self._raise_off_road(bad)
+
+    def _raise_off_road(self, wheel: int) -> None:
+        """The force elements' error for a wheel off the road (as ForceElements.apply)."""
+        f, s = self.forces, self.data.sensordata
+        o = FORCE_SENSOR_STRIDE * wheel
+        x, y = float(s[f.sensor_idx[o]]), float(s[f.sensor_idx[o + 1]])
+        self.road.height_and_slope(x, y)
+        raise OutsideHeightfieldError(f"wheel {wheel} left the road at x={x}, y={y}")
+
+    def _compiled_run_parts(self, log: RunLog) -> dict | None:
+        """The per-run parts of the compiled loop, or None where the controller or the
+        driver has no compiled form. Asked after the first control step."""
+        if self._static is None or type(self.driver) is not StraightLineDriver:
+            return None
+        get = getattr(self.controller, "compiled_law", None)
+        law = get() if callable(get) else None
+        if law is None:
+            return None
+        drv, vp = self.driver, self.vp
+        p = drv.p
+        return {
+            "law": law,
+            "sns": (int(self.chassis), self._wheel_ids, self._wheel_design_z,
+                    self._tire_static_defl, self._rocker_qadr_arr, self._strut_idx,
+                    self._beta_s, self._beta_tab, float(self._z0), self.forces.out),
+            "drv": (np.array([drv.v_target, p.speed_kp_Nm_per_mps, p.speed_ki_Nm_per_m,
+                              drv.wheelbase, p.min_speed_m_per_s, p.lateral_bandwidth_rad_s,
+                              p.lateral_damping, drv.y_ref, p.steering_arm_m, p.max_rack_m,
+                              steering_arm_m(vp), vp.steering_ratio], dtype=float),
+                    np.zeros(1), int(self.steer_act)),
+            "mv": ck.meas_vector(),
+            "out": np.zeros(4),
+        }
+
+    def _run_compiled(self, parts: dict, log: RunLog, k: int, n_ctrl: int, clock: np.ndarray,
+                      progress) -> int:
+        """Control periods from ``k`` in the compiled loop until the end, a progress tick
+        or a stop; returns the next period (Python handles the last one)."""
+        cfg, st, m, d = self.cfg, self._static, self.model, self.data
+        n_sub = int(round(cfg.control_dt_s / cfg.physics_dt_s))
+        log_every = int(round(cfg.log_dt_s / cfg.control_dt_s))
+        check_every = max(1, int(round(cfg.check_dt_s / cfg.control_dt_s)))
+        drv = parts["drv"]
+        drv[1][0] = self.driver.integral
+        dvars = np.zeros(7)
+        dvars[0], dvars[1] = self.forces.drive_torque_Nm, self.forces.brake_torque_Nm
+        dvars[2:6] = self._demand
+        dvars[6] = self._swa
+        while True:
+            counters = np.array([log.n_rows, log.n_poses, log._row0, log._pose0, log.n_log,
+                                 log.n_pose, log.pose_every], dtype=np.int64)
+            lg = (log.t, log.rows, log.qpos, log.t_pose, counters)
+            law = parts["law"]
+            code, k1, info = ck.run_block(
+                k, n_ctrl, clock, n_sub, float(cfg.physics_dt_s), float(cfg.control_dt_s),
+                log_every, check_every, *st["steps"], m._address, d._address, st["mjd"],
+                parts["sns"], st["gap"], st["guard"], st["frc"], self._act_parts(), drv,
+                law.function, law.f, law.i, lg, dvars, self._row, parts["mv"], parts["out"])
+            law.store()
+            self.compiled_steps += k1 - k
+            k = k1
+            self.t = float(clock[0])
+            log.n_rows, log.n_poses = int(counters[0]), int(counters[1])
+            self.forces.drive_torque_Nm, self.forces.brake_torque_Nm = dvars[0], dvars[1]
+            self._demand = dvars[2:6].copy()
+            self._swa = float(dvars[6])
+            self.driver.integral = float(drv[1][0])
+            if code == ck.LOG_FULL:
+                log._flush()
+                continue
+            if code == ck.PROGRESS:
+                if progress is not None:
+                    progress(self.t, cfg.duration_s)
+                clock[1] += 1.0
+            elif code == ck.GUARD:
+                self._check()
+                raise SimulationDiverged(self.t, "the compiled loop's guard flagged a state the "
+                                         "Python guard passes (report this)", self._snapshot())
+            elif code == ck.OFF_ROAD:
+                self._raise_off_road(int(info))
+            elif code == ck.BAD_OUTPUT:
+                out = parts["out"].copy()
+                raise ControllerOutputError(
+                    f"controller {self.controller.name!r} returned {out!r} at "
+                    f"t = {self.t:.4f} s: expected 4 finite rocker torques (N m)")
+            elif code == ck.LAW_ERROR:
+                beta = self._row[COLUMNS["beta"]].copy()
+                raise ValueError(f"controller {self.controller.name!r}: its compiled law "
+                                 f"stopped with code {int(info)} at t = {self.t:.4f} s "
+                                 f"(meas.beta must be 4 positive values (m/rad), got {beta!r})")
+            return k
 
     # ------------------------------------------------------------- sensing
     def sense(self, demand=None) -> np.ndarray:
@@ -283,7 +435,21 @@ class Simulation:
         check_every = max(1, int(round(cfg.check_dt_s / cfg.control_dt_s)))
         yaw_col, x_col = COLUMNS["yaw"], COLUMNS["x"]
         self._swa = 0.0
-        for k in range(n_ctrl + 1):
+        self.compiled_steps = 0
+        fast = self._static is not None
+        parts = None
+        k = 0
+        while k <= n_ctrl:
+            if fast and 1 <= k < n_ctrl:  # the first period runs in Python (switch-on)
+                if parts is None:
+                    parts = self._compiled_run_parts(log)
+                    fast = parts is not None
+                if fast:
+                    clock = np.array([self.t, next_progress if progress is not None
+                                      else np.inf])
+                    k = self._run_compiled(parts, log, k, n_ctrl, clock, progress)
+                    next_progress = float(clock[1])
+                    continue
             meas = self.measure()
             if k % check_every == 0 or k == n_ctrl:
                 self._check()
@@ -319,6 +485,7 @@ class Simulation:
             if progress is not None and self.t >= next_progress:
                 progress(self.t, cfg.duration_s)
                 next_progress += 1.0
+            k += 1
         log.finish()
         meta = run_meta(self.vp, self.controller, cfg)
         if sink is None:
