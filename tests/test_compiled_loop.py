@@ -1,0 +1,231 @@
+"""issue 10: the compiled loop (pals_mj.sim.compiled) against the Python loop.
+
+The compiled loop does the Python loop's operations in the same order, so the
+same run must come out bit for bit; the stops (divergence, a wheel off the road)
+must carry the same time and message.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import mujoco
+import numpy as np
+import pytest
+
+from pals_mj.controllers.runtime.kernels import BAD_BETA, PackedLaw
+from pals_mj.controllers.runtime.pid import PIDAttitudeController, with_form
+from pals_mj.controllers.runtime.registry import make_controller
+from pals_mj.conventions import MEAS_CORNERS, MEAS_INDEX, MEAS_SCALARS, N_MEAS
+from pals_mj.interface import CompiledController, Measurements
+from pals_mj.scenario import Scenario
+from pals_mj.sim import compiled as ck
+from pals_mj.sim.guard import SimulationDiverged
+from pals_mj.sim.loop import Simulation
+
+
+def _run(name: str, compiled: bool, *, actuator: str = "lag", form: str | None = None,
+         duration: float = 1.5, **cfg):
+    sc = Scenario(road="iso8608", road_class="C", speed_kmh=100.0, duration_s=duration,
+                  seed=3, controller=name, actuator=actuator)
+    c = make_controller(name)
+    if form is not None:
+        c = with_form(c, form)
+    config = dataclasses.replace(sc.sim_config(), compiled_loop=compiled, **cfg)
+    sim = Simulation(sc.vehicle(), c, config, heightfield=sc.heightfield())
+    return sim, sim.run()
+
+
+@pytest.mark.parametrize("name, actuator, form", [
+    ("passive", "lag", None), ("pid", "lag", None), ("pid", "lag", "levelling"),
+    ("hinf", "lag", None), ("mu", "lag", None), ("pid-hinf", "lag", None),
+    ("pid-mu", "lag", None), ("mu", "pmsm", None), ("pid-mu", "pmsm", "levelling"),
+])
+def test_compiled_loop_gives_the_python_loops_run_bit_for_bit(name, actuator, form):
+    fast, a = _run(name, True, actuator=actuator, form=form)
+    slow, b = _run(name, False, actuator=actuator, form=form)
+    n_ctrl = round(fast.cfg.duration_s / fast.cfg.control_dt_s)
+    assert fast.compiled_steps == n_ctrl - 1  # all but the switch-on period
+    assert slow.compiled_steps == 0
+    assert set(a.signals) == set(b.signals)
+    for sig in a.signals:
+        np.testing.assert_array_equal(np.asarray(a[sig]), np.asarray(b[sig]), err_msg=sig)
+    if name != "passive":
+        assert np.ptp(np.asarray(a["torque_demand"])) > 10.0  # the law acted
+    # the controller's own state continues where the compiled law left it
+    c_fast, c_slow = fast.controller, slow.controller
+    for attr in ("robust", None):
+        f = getattr(c_fast, attr, None) if attr else c_fast
+        s = getattr(c_slow, attr, None) if attr else c_slow
+        if hasattr(f, "_x"):
+            np.testing.assert_array_equal(f._x, s._x)
+    pid_f = c_fast if isinstance(c_fast, PIDAttitudeController) else getattr(c_fast, "pid", None)
+    if pid_f is not None:
+        pid_s = c_slow if isinstance(c_slow, PIDAttitudeController) else c_slow.pid
+        np.testing.assert_array_equal(pid_f.attitude_reference, pid_s.attitude_reference)
+
+
+def test_compiled_loop_streams_in_chunks_like_the_python_loop(tmp_path):
+    """A log chunk of 97 rows makes the kernel hand back to Python 16 times."""
+    sim, a = _run("hinf", True, duration=1.5)
+    sc = Scenario(road="iso8608", road_class="C", speed_kmh=100.0, duration_s=1.5, seed=3,
+                  controller="hinf")
+    s2 = Simulation(sc.vehicle(), make_controller("hinf"), sc.sim_config(),
+                    heightfield=sc.heightfield())
+    b = s2.run(stream_dir=tmp_path / "run", chunk_rows=97)
+    assert s2.compiled_steps == sim.compiled_steps
+    for sig in ("t", "heave_acc", "torque_demand", "qpos", "t_pose"):
+        np.testing.assert_array_equal(np.asarray(a[sig]), np.asarray(b[sig]), err_msg=sig)
+
+
+def test_progress_ticks_are_the_python_loops():
+    ticks = {True: [], False: []}
+    for compiled in (True, False):
+        sc = Scenario(road="iso8608", road_class="C", speed_kmh=100.0, duration_s=3.2, seed=1,
+                      controller="pid")
+        cfg = dataclasses.replace(sc.sim_config(), compiled_loop=compiled)
+        sim = Simulation(sc.vehicle(), make_controller("pid"), cfg, heightfield=sc.heightfield())
+        sim.run(progress=lambda t, T, c=compiled: ticks[c].append((round(t, 9), T)))
+    assert ticks[True] == ticks[False]
+    # about 1 Hz of simulated time (the summed clock may land a period late)
+    np.testing.assert_allclose([t for t, _ in ticks[True]], [1.0, 2.0, 3.0], atol=1.01e-3)
+
+
+def test_loop_gap_from_geometry_is_mujocos_efc_pos():
+    """The kernel's loop-closure rows (site positions, tendon lengths) equal efc_pos."""
+    sc = Scenario(road="iso8608", road_class="C", speed_kmh=100.0, duration_s=0.3, seed=0,
+                  controller="hinf")
+    sim = Simulation(sc.vehicle(), make_controller("hinf"),
+                     dataclasses.replace(sc.sim_config(), compiled_loop=False),
+                     heightfield=sc.heightfield())
+    sim.reset()
+    m, d = sim.model, sim.data
+    kind_ids, length0, offset = ck.equality_geometry(m)
+    pos = np.zeros(3 * m.neq)
+    worst = 0.0
+    for _ in range(300):
+        sim._physics_step()
+        n = ck.loop_gap(kind_ids, length0, offset, d.site_xpos, d.ten_length, d.eq_active, pos)
+        assert n == d.ne
+        np.testing.assert_array_equal(pos[:n], d.efc_pos[:d.ne])
+        worst = max(worst, float(np.max(np.abs(pos[:n]))))
+    assert worst > 1e-9  # the rows are not trivially zero on a rough road
+
+
+def test_a_diverging_run_stops_with_the_same_time_and_reason():
+    errs = {}
+    for compiled in (True, False):
+        with pytest.raises(SimulationDiverged) as e:
+            # the loop-closure gap reaches ~1e-5 m at 0.69 s on this road
+            _run("hinf", compiled, duration=1.0, max_loop_gap_m=9e-6)
+        errs[compiled] = e.value
+    assert errs[True].t == errs[False].t > 0.0
+    assert str(errs[True]) == str(errs[False])
+    assert "loop-closure gap" in errs[True].reason
+
+
+def test_a_wheel_off_the_road_stops_the_compiled_run_with_its_position():
+    errs = {}
+    for compiled in (True, False):
+        # the road of a 0.5 s run under a 3 s run
+        short = Scenario(road="iso8608", road_class="C", speed_kmh=100.0, duration_s=0.5,
+                         seed=0, controller="pid")
+        sc = short.replace(duration_s=3.0)
+        cfg = dataclasses.replace(sc.sim_config(), compiled_loop=compiled)
+        sim = Simulation(sc.vehicle(), make_controller("pid"), cfg,
+                         heightfield=short.heightfield())
+        with pytest.raises(SimulationDiverged, match="left the road") as e:
+            sim.run()
+        errs[compiled] = e.value
+    assert errs[True].t == errs[False].t > 0.0
+    assert str(errs[True]) == str(errs[False])
+
+
+def _meas(rng) -> Measurements:
+    corner = {n: rng.normal(size=4) * 0.01 for n in MEAS_CORNERS}
+    corner["beta"] = 0.2 + 0.05 * rng.random(4)
+    corner["rocker_torque"] = rng.normal(size=4) * 50.0
+    scal = {n: float(rng.normal()) for n in MEAS_SCALARS}
+    scal["t"] = 0.0
+    return Measurements(**scal, **corner)
+
+
+def _vector(meas: Measurements) -> np.ndarray:
+    v = np.zeros(N_MEAS)
+    for n, idx in MEAS_INDEX.items():
+        v[idx] = getattr(meas, n)
+    return v
+
+
+@pytest.mark.parametrize("name", ["passive", "pid", "hinf", "mu", "pid-hinf", "pid-mu"])
+def test_packed_law_through_its_c_pointer_equals_step(name):
+    """The C-callable law, called the way the loop calls it, gives ``step``'s demands."""
+    rng = np.random.default_rng(7)
+    a, b = make_controller(name), make_controller(name)
+    for c in (a, b):
+        c.reset(0.001)
+    first = _meas(rng)
+    a.step(first)
+    b.step(first)  # the switch-on period, in Python for both
+    assert isinstance(b, CompiledController)
+    law = b.compiled_law()
+    assert isinstance(law, PackedLaw)
+    out = np.zeros(4)
+    for _ in range(50):
+        m = _meas(rng)
+        want = a.step(m)
+        v = _vector(m)
+        code = law.function(v.ctypes.data, law.f.ctypes.data, law.i.ctypes.data,
+                            out.ctypes.data)
+        assert code == 0
+        np.testing.assert_array_equal(out, want)
+    if name != "passive":
+        assert np.any(out != 0.0)
+    law.store()
+    if hasattr(a, "_x"):
+        np.testing.assert_array_equal(a._x, b._x)
+
+
+def test_packed_law_reports_a_bad_beta():
+    c = make_controller("pid-mu")
+    c.reset(0.001)
+    rng = np.random.default_rng(0)
+    c.step(_meas(rng))
+    law = c.compiled_law()
+    v = _vector(_meas(rng))
+    v[MEAS_INDEX["beta"]] = [0.2, 0.0, 0.2, 0.2]
+    out = np.zeros(4)
+    assert law.function(v.ctypes.data, law.f.ctypes.data, law.i.ctypes.data,
+                        out.ctypes.data) == BAD_BETA
+
+
+def test_a_subclass_with_its_own_step_runs_in_python():
+    class Doubled(PIDAttitudeController):
+        def step(self, meas):
+            return 2.0 * super().step(meas)
+
+    c = Doubled("pid")
+    c.reset(0.001)
+    assert c.compiled_law() is None
+    sc = Scenario(road="iso8608", road_class="C", speed_kmh=100.0, duration_s=0.2, seed=0)
+    sim = Simulation(sc.vehicle(), Doubled("pid"), sc.sim_config(), heightfield=sc.heightfield())
+    sim.run()
+    assert sim.compiled_steps == 0
+
+
+def test_mujoco_step_functions_are_the_bindings_library():
+    """One mj_step1 + mj_step2 through ctypes is the bindings' mj_step, bit for bit."""
+    from pals_mj.vehicle.model import load_model
+    from pals_mj.vehicle.params import VehicleParams
+
+    step1, step2 = ck.mujoco_step_functions()
+    m = load_model(VehicleParams(), None)
+    d1, d2 = mujoco.MjData(m), mujoco.MjData(m)
+    for d in (d1, d2):
+        mujoco.mj_resetDataKeyframe(m, d, 0)
+    for _ in range(50):
+        mujoco.mj_step(m, d1)
+        step1(m._address, d2._address)
+        step2(m._address, d2._address)
+    np.testing.assert_array_equal(d1.qpos, d2.qpos)
+    np.testing.assert_array_equal(d1.qvel, d2.qvel)
