@@ -12,13 +12,24 @@ positive rocker torque extends the suspension, ``T_RC = beta * F_RC``.
 
 from __future__ import annotations
 
+import ctypes
 from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
 import numpy as np
+from numba import types
 
-__all__ = ["Measurements", "Controller", "CompiledController", "Driver", "VehicleState",
-           "DriverCommand", "CommandDriver"]
+__all__ = ["Measurements", "Controller", "CompiledController", "LAW_SIGNATURE", "LAW_CTYPE",
+           "Driver", "VehicleState", "DriverCommand", "CommandDriver"]
+
+#: numba signature of a compiled law (:class:`CompiledController`):
+#: ``int64 law(double *meas, double *f, int64 *i, double *out)``; ``numba.cfunc(LAW_SIGNATURE)``.
+LAW_SIGNATURE = types.int64(types.CPointer(types.float64), types.CPointer(types.float64),
+                            types.CPointer(types.int64), types.CPointer(types.float64))
+#: The ctypes prototype the loop calls a law through (the four pointers as addresses):
+#: ``LAW_CTYPE(cfunc.address)`` is a law's ``function``.
+LAW_CTYPE = ctypes.CFUNCTYPE(ctypes.c_int64, ctypes.c_size_t, ctypes.c_size_t,
+                             ctypes.c_size_t, ctypes.c_size_t)
 
 
 @dataclass(frozen=True, slots=True)
@@ -83,7 +94,7 @@ class CompiledController(Protocol):
     its switch-on state in Python) and returns ``None`` (run ``step`` in Python) or
     an object with
 
-    * ``function``: a ctypes function with the C signature
+    * ``function``: a ctypes function (:data:`LAW_CTYPE`) with the C signature
       ``int64 law(double *meas, double *f, int64 *i, double *out)`` -- ``meas`` the
       measurement vector (the fields of :class:`Measurements` in the layout
       :data:`pals_mj.conventions.MEAS_INDEX`), ``f`` and ``i`` the law's own

@@ -69,3 +69,23 @@ def test_skyhook_beats_passive_on_the_bump(tmp_path):
                      str(tmp_path / name), "--quiet", "--no-plot"]) == 0
     p, s = load_run(tmp_path / "p"), load_run(tmp_path / "s")
     assert np.ptp(s["heave_acc"]) < 0.75 * np.ptp(p["heave_acc"])  # measured 0.66
+
+
+def test_a_users_compiled_law_runs_in_the_compiled_loop_with_the_same_run():
+    """examples/skyhook.py:SkyhookCompiled (a numba cfunc behind the CompiledController
+    protocol) gives the Python Skyhook's run bit for bit, through the compiled loop."""
+    from pals_mj.controllers.runtime.registry import make_controller
+    from pals_mj.scenario import Scenario
+    from pals_mj.sim.loop import Simulation
+
+    sc = Scenario(road="iso8608", road_class="C", speed_kmh=100.0, duration_s=1.5, seed=2)
+    runs = {}
+    for cls in ("Skyhook", "SkyhookCompiled"):
+        sim = Simulation(sc.vehicle(), make_controller(f"{ROOT / 'examples' / 'skyhook.py'}:{cls}"),
+                         sc.sim_config(), heightfield=sc.heightfield())
+        runs[cls] = (sim.run(), sim.compiled_steps)
+    (a, na), (b, nb) = runs["Skyhook"], runs["SkyhookCompiled"]
+    assert na == 0 and nb == 1499
+    for sig in a.signals:
+        np.testing.assert_array_equal(np.asarray(a[sig]), np.asarray(b[sig]), err_msg=sig)
+    assert np.ptp(np.asarray(b["torque_demand"])) > 10.0

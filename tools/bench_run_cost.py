@@ -4,8 +4,10 @@
 
 ISO class C at 100 km/h, 1 ms physics, 1 kHz control and logging. For each
 controller: wall time of a whole run (settling included) divided by the number
-of physics steps, best of ``repeats``; the bare ``mj_step`` of the same model
-is measured in the same process, so the ratio is comparable across machines.
+of physics steps; the bare ``mj_step`` of the same model
+is measured in the same process right before and after each run, and each run is
+divided by the mean of those two: the median ratio over the repeats is comparable
+across machines and holds on a machine whose speed drifts.
 """
 
 from __future__ import annotations
@@ -15,8 +17,11 @@ import platform
 import time
 
 import mujoco
+import numpy as np
 
 from pals_mj.scenario import Scenario
+
+_clock = time.perf_counter
 
 
 def _runner(sc: Scenario):
@@ -44,10 +49,10 @@ def bare_step_s(sc: Scenario, n: int = 2000, repeats: int = 5) -> float:
     mujoco.mj_resetDataKeyframe(m, d, 0)
     best = float("inf")
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0 = _clock()
         for _ in range(n):
             mujoco.mj_step(m, d)
-        best = min(best, (time.perf_counter() - t0) / n)
+        best = min(best, (_clock() - t0) / n)
     return best
 
 
@@ -58,15 +63,23 @@ def main() -> None:
     ap.add_argument("--controllers", default="passive,hinf",
                     help="comma-separated controller names (module:Class and files too)")
     ap.add_argument("--actuator", default="lag", help="lag or pmsm (after issue 10)")
+    ap.add_argument("--cpu", action="store_true",
+                    help="time with the process's CPU clock instead of the wall clock "
+                         "(on a shared virtual machine: time stolen by other guests is not "
+                         "counted)")
     args = ap.parse_args()
+    global _clock
+    if args.cpu:
+        _clock = time.process_time
     base = Scenario(road="iso8608", road_class="C", speed_kmh=100.0, duration_s=args.seconds)
     bare = bare_step_s(base)
     settle = 1.5
     n_steps = round((args.seconds + settle) / base.physics_dt_s)
     print(f"machine: {platform.machine()}, Python {platform.python_version()}, "
           f"mujoco {mujoco.__version__}; bare mj_step {bare * 1e6:.1f} µs")
-    print(f"actuator: {args.actuator}")
-    print("| controller | µs per physics step | × bare step | real time |")
+    print(f"actuator: {args.actuator}; clock: {'CPU' if args.cpu else 'wall'}")
+    print("| controller | µs per physics step (median) | × bare step: median (range) over "
+          "the repeats | real time |")
     print("| --- | --- | --- | --- |")
     for name in args.controllers.split(","):
         sc = base.replace(controller=name)
@@ -74,14 +87,20 @@ def main() -> None:
             sc = sc.replace(actuator=args.actuator)
         go = _runner(sc)
         go()  # warm-up: numba caches, controller files
-        best = float("inf")
+        ratios, pers = [], []
         for _ in range(args.repeats):
-            t0 = time.perf_counter()
+            # the bare step right before and after each run: on a shared machine the
+            # speed drifts, so each run is divided by the bare step of its own moment
+            b0 = bare_step_s(base, n=1000, repeats=2)
+            t0 = _clock()
             go()
-            best = min(best, time.perf_counter() - t0)
-        per = best / n_steps
-        print(f"| {name} | {per * 1e6:.1f} | {per / bare:.2f} | "
-              f"{(args.seconds + settle) / best:.1f}× |", flush=True)
+            per = (_clock() - t0) / n_steps
+            b1 = bare_step_s(base, n=1000, repeats=2)
+            pers.append(per)
+            ratios.append(per / (0.5 * (b0 + b1)))
+        per, r = float(np.median(pers)), float(np.median(ratios))
+        print(f"| {name} | {per * 1e6:.1f} | {r:.2f} ({min(ratios):.2f}–{max(ratios):.2f}) | "
+              f"{(args.seconds + settle) / (per * n_steps):.1f}× |", flush=True)
 
 
 if __name__ == "__main__":

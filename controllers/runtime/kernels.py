@@ -19,18 +19,16 @@ references), which :meth:`PackedLaw.store` writes back.
 
 from __future__ import annotations
 
-import ctypes
-
 import numba
 import numpy as np
-from numba import types
 
 from pals_mj.controllers.runtime.lti import _lti_kernel
 from pals_mj.conventions import MEAS_INDEX, N_MEAS
+from pals_mj.interface import LAW_CTYPE, LAW_SIGNATURE
 
 __all__ = [
     "LAW_PASSIVE", "LAW_PID", "LAW_LTI", "LAW_BLEND_TRACKED", "LAW_BLEND_FEEDFORWARD",
-    "BAD_BETA", "LAW_SIGNATURE", "builtin_law", "builtin_law_c", "PackedLaw",
+    "BAD_BETA", "builtin_law", "builtin_law_c", "PackedLaw",
 ]
 
 LAW_PASSIVE, LAW_PID, LAW_LTI, LAW_BLEND_TRACKED, LAW_BLEND_FEEDFORWARD = range(5)
@@ -95,11 +93,6 @@ def builtin_law(mv, params, out):
     return 0
 
 
-#: C signature of a compiled law (pals_mj.interface.CompiledController):
-#: ``int64 law(double *meas, double *f, int64 *i, double *out)``.
-LAW_SIGNATURE = types.int64(types.CPointer(types.float64), types.CPointer(types.float64),
-                            types.CPointer(types.int64), types.CPointer(types.float64))
-
 # Integer buffer: code, LTI states n, LTI inputs m, length of the float buffer, then
 # the m input selectors. Float buffer: the blocks below, in this order.
 _I_HEAD = 4
@@ -152,10 +145,6 @@ def builtin_law_c(mv_p, f_p, i_p, out_p):
     sel = iv[_I_HEAD:_I_HEAD + m]
     return builtin_law(mv, (sc, gains, ref, pattern, a, b, c, d, sel, x, y, u, xn, fref, tq),
                        out)
-
-
-_LAW_FUNCTION = ctypes.CFUNCTYPE(ctypes.c_int64, ctypes.c_size_t, ctypes.c_size_t,
-                                 ctypes.c_size_t, ctypes.c_size_t)
 
 
 class PackedLaw:
@@ -217,4 +206,4 @@ class PackedLaw:
             self._lti._x[:] = self.f[self._slices["x"]]
 
 
-PackedLaw.function = _LAW_FUNCTION(builtin_law_c.address)
+PackedLaw.function = LAW_CTYPE(builtin_law_c.address)

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import importlib
 import importlib.util
+import sys
 from collections.abc import Callable
 from importlib import resources
 from pathlib import Path
@@ -70,11 +71,16 @@ def _import_user_module(name: str, mod_name: str):
         path = Path(mod_name)
         if not path.is_file():
             raise ValueError(f"name = {name!r}: file {path} not found")
-        spec = importlib.util.spec_from_file_location(f"pals_user_{path.stem}", path)
+        mod_key = f"pals_user_{path.stem}"
+        spec = importlib.util.spec_from_file_location(mod_key, path)
         mod = importlib.util.module_from_spec(spec)
+        # registered before it runs, as importlib's recipe does: code that looks its own
+        # module up (dataclasses, numba's cache) finds it
+        sys.modules[mod_key] = mod
         try:
             spec.loader.exec_module(mod)
         except Exception as e:
+            sys.modules.pop(mod_key, None)
             raise ValueError(f"name = {name!r}: importing {path} failed ({e})") from e
         return mod
     try:
