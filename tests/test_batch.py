@@ -472,3 +472,49 @@ def test_a_manoeuvre_run_gets_its_handling_figures(tmp_path):
     assert passive["hd_steady_lateral_acc"] > 1.0 and passive["hd_roll_peak_rad"] > 0
     assert pid["hd_roll_peak_rad"] < passive["hd_roll_peak_rad"]  # PALS-PID levels the body
     assert pid["hd_roll_peak_rad_impr_pct"] > 0
+
+
+def test_a_batch_run_streams_its_log_and_gives_the_in_memory_numbers(tmp_path, monkeypatch):
+    """issue 10: the worker streams (its log buffer is the same for 0.5 s and 3 s runs)
+    and its files and table row are those of the same run held in memory."""
+    from pals_mj.analysis.metrics import run_metrics
+    from pals_mj.batch.spec import scenario_from_dict
+    from pals_mj.scenario import run_scenario
+    from pals_mj.sim.loop import Simulation
+
+    log_bytes = []
+    orig = Simulation.run
+
+    def spy(self, *a, **kw):
+        out = orig(self, *a, **kw)
+        if self.cfg.duration_s > 1.0:  # not the worker's warm-up run
+            log_bytes.append((kw.get("stream_dir") is not None, self.log.nbytes))
+        return out
+
+    monkeypatch.setattr(Simulation, "run", spy)
+    rows = {}
+    for dur in (4.5, 9.0):  # both longer than one 4096-row chunk
+        spec = load_spec(_spec_file(tmp_path, f"s{dur}.toml", duration=dur,
+                                    controllers=("hinf",), masses=(2700,)))
+        res = run_batch(spec, tmp_path / f"b{dur}", InlineExecutor(),
+                        progress=lambda *a: None, mat=True)
+        rows[dur] = (res.run_ids[0], spec)
+    assert len(log_bytes) == 2 and all(streamed for streamed, _ in log_bytes)
+    assert log_bytes[-1][1] == log_bytes[-2][1]  # bounded by the chunk, not the run
+    run_id, spec = rows[9.0]
+    b = tmp_path / "b9.0"
+    task = json.loads((store.run_path(b, run_id) / "run.json").read_text())
+    sc = scenario_from_dict(task["scenario"])
+    mem = run_scenario(sc, config_overrides=task["sim"] or None)
+    z = _arrays(b, run_id)
+    assert set(z) == set(mem.signals)
+    for k in mem.signals:
+        np.testing.assert_array_equal(z[k], np.asarray(mem.signals[k]), err_msg=k)
+    row = store.read_table(b)[0]
+    want = run_metrics(mem.signals, torque_limit_Nm=sc.vehicle().actuator.peak_torque_Nm)
+    checked = 0
+    for k, v in want.items():
+        if isinstance(v, float) and np.isfinite(v):
+            assert float(row[k]) == v, k
+            checked += 1
+    assert checked > 20 and "heave_acc_rms" in want

@@ -324,3 +324,24 @@ def test_results_are_bit_identical_with_and_without_the_memo(memo):
 def test_set_model_memo_checks_its_size():
     with pytest.raises(ValueError, match="size"):
         vmodel.set_model_memo(-1)
+
+
+def test_a_long_run_is_recorded_every_stride_th_sample(bump_run, tmp_path):
+    """max_signal_samples: the smallest integer stride that fits, exact samples (no
+    interpolation); the batch default keeps a 20 s run whole and strides a 400 s one."""
+    from pals_mj.viz.recording import BATCH_MAX_SIGNAL_SAMPLES, record_run
+
+    result, model, _ = bump_run
+    n = len(result.signals["t"])  # 1001 samples
+    path = record_run(result, tmp_path / "r.rrd", model, signals=["heave_acc"],
+                      blueprint=False, max_signal_samples=300)
+    temporal, _ = _by_entity(path)
+    times, vals = _column(temporal[signal_entity("heave_acc")], "Scalars:scalars")
+    stride = -(-n // 300)
+    assert stride == 4 and len(times) == len(range(0, n, stride)) <= 300
+    np.testing.assert_array_equal(np.array(vals)[:, 0], result.signals["heave_acc"][::stride])
+    np.testing.assert_array_equal(
+        times, np.round(result.signals["t"][::stride] * 1e9).astype(np.int64))
+    assert 20_001 <= BATCH_MAX_SIGNAL_SAMPLES < 400_001
+    with pytest.raises(ValueError, match="max_signal_samples"):
+        record_run(result, tmp_path / "x.rrd", model, max_signal_samples=1)

@@ -22,12 +22,13 @@ import csv
 import json
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from pathlib import Path
 
 import numpy as np
 
-from pals_mj.outputs import COMPLETE_MARKER, atomic_file, staged_dir
+from pals_mj.outputs import COMPLETE_MARKER, _npz_from_spool, atomic_file, staged_dir
+from pals_mj.sim.spool import SpoolSignals
 
 __all__ = ["RUNS_DIR", "RECORDING_FILE", "run_path", "finished", "recording_path", "read_row",
            "read_run_json", "write_run", "write_table", "read_table", "save_mat", "TABLE_FILES"]
@@ -78,9 +79,26 @@ def save_mat(signals: dict, path: str | Path, extra: dict | None = None) -> None
     """Write signals (and ``extra`` fields) to a MATLAB .mat file (scipy.io.savemat)."""
     from scipy.io import savemat
 
-    data = {k: np.asarray(v) for k, v in signals.items()}
-    data.update(extra or {})
-    savemat(str(path), data, do_compression=True, oned_as="column", long_field_names=True)
+    savemat(str(path), _MatVariables(signals, extra or {}), do_compression=True,
+            oned_as="column", long_field_names=True)
+
+
+class _MatVariables(Mapping):
+    """The signals then the extra fields, each loaded when savemat writes it (a streamed
+    run's signals are read from disk one at a time)."""
+
+    def __init__(self, signals: Mapping, extra: dict):
+        self._s, self._extra = signals, extra
+        self._names = [k for k in signals if k not in extra] + list(extra)
+
+    def __getitem__(self, k):
+        return self._extra[k] if k in self._extra else np.asarray(self._s[k])
+
+    def __iter__(self):
+        return iter(self._names)
+
+    def __len__(self) -> int:
+        return len(self._names)
 
 
 def _json_default(o):
@@ -113,7 +131,10 @@ def write_run(batch_dir: str | Path, run_id: str, *, row: dict, run_json: dict,
                 run_json = {**run_json, "recording_s": time.perf_counter() - t0}
         if signals is not None:
             # Uncompressed: ride signals compress by < 10 % and deflate costs ~0.5 s a run.
-            np.savez(tmp / "timeseries.npz", **signals)
+            if isinstance(signals, SpoolSignals):  # a streamed run, from disk in blocks
+                _npz_from_spool(signals.spool, tmp / "timeseries.npz", compress=False)
+            else:
+                np.savez(tmp / "timeseries.npz", **signals)
             if mat:
                 save_mat(signals, tmp / "timeseries.mat",
                          {"corners": np.array(["FL", "FR", "RL", "RR"], dtype=object),

@@ -1,6 +1,12 @@
 """What a worker process does for one run: simulate, compute the metrics once, write the
 run folder whole. Picklable (a module-level function of plain data), so any
 ``concurrent.futures.Executor`` (process pool, Dask) can run it.
+
+The run's log streams to a spool in a temporary folder (``pals_mj.sim.spool``, chunks
+of 4096 rows), and the metrics, ``timeseries.npz``, the ``.mat`` export and the
+recording are made from it one signal or block at a time: a worker's memory does not
+grow with the run's length (the 400 s ISO 4138 ramp holds what a 20 s run holds), and
+every number is the one the in-memory run gives (tests/test_batch.py).
 """
 
 from __future__ import annotations
@@ -8,6 +14,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
+import tempfile
 import time
 import traceback
 
@@ -80,6 +87,7 @@ def execute_run(task: Task) -> dict:
                 "code_version": task["code_version"],
                 "worker_pid": os.getpid()}
     signals = metrics = recording = None
+    spool = tempfile.TemporaryDirectory(prefix="pals-spool-")
     try:
         here = code_version()
         if here != task["code_version"]:
@@ -92,7 +100,7 @@ def execute_run(task: Task) -> dict:
                                config_overrides=task["sim"] or None)
         run_json["model"] = ("off" if not memo0["size"] else
                              "memo" if model_memo_stats()["hits"] > memo0["hits"] else "compiled")
-        result = sim.run()
+        result = sim.run(stream_dir=os.path.join(spool.name, "log"))
         vp = sc.vehicle(base)
         signals = result.signals
         metrics = summary(signals)
@@ -110,9 +118,12 @@ def execute_run(task: Task) -> dict:
         run_json.update(traceback=traceback.format_exc())
     wall = time.perf_counter() - t0
     run_json.update(status=row["status"], error=row["error"], wall_s=wall)
-    write_run(task["batch_dir"], task["run_id"], row=row, run_json=run_json,
-              signals=signals if task.get("timeseries", True) else None, metrics=metrics,
-              mat=task.get("mat", False), recording=recording)
+    try:
+        write_run(task["batch_dir"], task["run_id"], row=row, run_json=run_json,
+                  signals=signals if task.get("timeseries", True) else None, metrics=metrics,
+                  mat=task.get("mat", False), recording=recording)
+    finally:
+        spool.cleanup()
     return {"run_id": task["run_id"], "status": row["status"], "error": row["error"],
             "wall_s": wall}
 

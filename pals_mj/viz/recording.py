@@ -310,6 +310,7 @@ def record_run(
     app_id: str = DEFAULT_APP_ID,
     recording_id: str | None = None,
     blueprint: rrb.Blueprint | bool | None = None,
+    max_signal_samples: int | None = None,
 ) -> Path:
     """Write a rerun recording (``.rrd``) of a finished run.
 
@@ -337,6 +338,11 @@ def record_run(
     blueprint : rerun.blueprint.Blueprint or bool, optional
         Viewer layout; None or True: :func:`default_blueprint`; False: none in
         the file (the viewer lays it out itself).
+    max_signal_samples : int, optional
+        At most this many samples a signal: the signals are decimated by the
+        smallest integer stride that fits (every stride-th logged sample, never
+        interpolated; the full-rate signals stay in the run's files). Default:
+        every logged sample.
 
     Returns
     -------
@@ -359,7 +365,8 @@ def record_run(
     >>> p.suffix
     '.rrd'
     """
-    chunks, names = run_chunks(result, model, pose_rate_hz=pose_rate_hz, signals=signals)
+    chunks, names = run_chunks(result, model, pose_rate_hz=pose_rate_hz, signals=signals,
+                               max_signal_samples=max_signal_samples)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     if blueprint is None or blueprint is True:
@@ -385,13 +392,21 @@ def save_chunks(path: Path, chunks, app_id: str, recording_id: str, blueprint=No
     return path
 
 
+#: Samples a signal in a batch recording at most (:func:`record_batch_run`): a 20 s ride
+#: run at 1 kHz keeps every sample; the 400 s ISO 4138 ramp is recorded at 1/7 of its
+#: log rate (143 Hz: its content is below 5 Hz), ~7x smaller than at full rate.
+BATCH_MAX_SIGNAL_SAMPLES = 60_000
+
+
 def record_batch_run(result: RunResult, path: str | Path, model: mujoco.MjModel,
                      run_id: str) -> Path:
     """A batch run's recording: :func:`record_run` with :data:`BATCH_SIGNALS`, poses at
-    50 Hz, the recording id from ``run_id`` (:func:`recording_id_for`) and no blueprint
-    (``pals view BATCH`` writes one for the runs it opens, side by side)."""
+    50 Hz, at most :data:`BATCH_MAX_SIGNAL_SAMPLES` samples a signal, the recording id
+    from ``run_id`` (:func:`recording_id_for`) and no blueprint (``pals view BATCH``
+    writes one for the runs it opens, side by side)."""
     return record_run(result, path, model, signals=BATCH_SIGNALS,
-                      recording_id=recording_id_for(run_id), blueprint=False)
+                      recording_id=recording_id_for(run_id), blueprint=False,
+                      max_signal_samples=BATCH_MAX_SIGNAL_SAMPLES)
 
 
 def run_chunks(
@@ -400,6 +415,7 @@ def run_chunks(
     *,
     pose_rate_hz: float = 50.0,
     signals: Sequence[str] | None = None,
+    max_signal_samples: int | None = None,
 ) -> tuple[list[Chunk], list[str]]:
     """The recording of a run as rerun chunks (static shapes, poses, signals), and the
     names of the signals in it; :func:`record_run` writes them. Arguments as there."""
@@ -411,6 +427,9 @@ def run_chunks(
         )
     if not (np.isfinite(pose_rate_hz) and pose_rate_hz > 0):
         raise ValueError(f"pose_rate_hz = {pose_rate_hz!r} must be > 0")
+    if max_signal_samples is not None and not (
+            isinstance(max_signal_samples, int) and max_signal_samples >= 2):
+        raise ValueError(f"max_signal_samples = {max_signal_samples!r} must be an integer >= 2")
     if signals is not None:
         unknown = [k for k in signals if k not in s]
         if unknown:
@@ -421,7 +440,9 @@ def run_chunks(
     names = _plot_signals(s)
     chunks = _static_chunks(result, model)
     chunks += _pose_chunks(s, model, pose_rate_hz)
-    chunks += _signal_chunks(s, names)
+    n = len(s["t"])
+    stride = 1 if max_signal_samples is None else max(1, -(-n // max_signal_samples))
+    chunks += _signal_chunks(s, names, stride)
     return chunks, names
 
 
@@ -615,13 +636,15 @@ def _strips_column(points: np.ndarray) -> _ArrowColumn:
     return _ArrowColumn(rr.LineStrips3D.descriptor_strips(), _rows(strips, n))
 
 
-def _signal_chunks(s: Mapping[str, np.ndarray], names: list[str]) -> list[Chunk]:
-    times = _time_column(s["t"])
-    n = len(s["t"])
+def _signal_chunks(s: Mapping[str, np.ndarray], names: list[str],
+                   stride: int = 1) -> list[Chunk]:
+    t = np.asarray(s["t"])[::stride]
+    times = _time_column(t)
+    n = len(t)
     descriptor = rr.Scalars.descriptor_scalars()
     out = []
     for k in names:
-        a = np.asarray(s[k], dtype=float)
+        a = np.asarray(s[k], dtype=float)[::stride]
         width = 1 if a.ndim == 1 else a.shape[1]
         if width == 1:
             series = [k]
