@@ -71,25 +71,24 @@ CORNER_SIGNALS: tuple[str, ...] = (
 )
 
 
-def _columns() -> dict[str, slice | int]:
-    cols: dict[str, slice | int] = {}
-    for i, n in enumerate(SCALAR_SIGNALS):
-        cols[n] = i
-    base = len(SCALAR_SIGNALS)
-    for j, n in enumerate(CORNER_SIGNALS):
+def _layout(scalars: tuple[str, ...], corners: tuple[str, ...]) -> dict[str, slice | int]:
+    """Scalars first (one entry each), then the corner fields (four entries each)."""
+    cols: dict[str, slice | int] = {n: i for i, n in enumerate(scalars)}
+    base = len(scalars)
+    for j, n in enumerate(corners):
         cols[n] = slice(base + 4 * j, base + 4 * j + 4)
     return cols
 
 
 #: Column (int) or columns (slice of 4) of each signal in a row.
-COLUMNS: dict[str, slice | int] = _columns()
+COLUMNS: dict[str, slice | int] = _layout(SCALAR_SIGNALS, CORNER_SIGNALS)
 N_COLUMNS: int = len(SCALAR_SIGNALS) + 4 * len(CORNER_SIGNALS)
 
 # ------------------------------------------------------ measurement vector
-# What a compiled control law reads (pals_mj.interface.CompiledLaw): the fields of
-# pals_mj.interface.Measurements in order, each corner field as 4 entries. The
-# three accelerations are consecutive (heave, pitch, roll), so a law can take them
-# as one slice.
+# What a compiled control law reads (pals_mj.interface.CompiledController): every
+# field of pals_mj.interface.Measurements, the scalars first, then each corner field
+# as 4 entries. The three accelerations are consecutive (heave, pitch, roll), so a
+# law can take them as one slice.
 MEAS_SCALARS: tuple[str, ...] = (
     "t", "heave_acc", "pitch_acc", "roll_acc", "pitch", "roll", "pitch_rate", "roll_rate",
     "heave_vel", "speed", "lateral_acc", "longitudinal_acc",
@@ -98,16 +97,8 @@ MEAS_CORNERS: tuple[str, ...] = ("susp_defl", "tire_defl", "rocker_angle", "rock
                                  "beta")
 
 
-def _meas_index() -> dict[str, slice | int]:
-    idx: dict[str, slice | int] = {n: i for i, n in enumerate(MEAS_SCALARS)}
-    base = len(MEAS_SCALARS)
-    for j, n in enumerate(MEAS_CORNERS):
-        idx[n] = slice(base + 4 * j, base + 4 * j + 4)
-    return idx
-
-
 #: Entry (int) or entries (slice of 4) of each measurement in the vector.
-MEAS_INDEX: dict[str, slice | int] = _meas_index()
+MEAS_INDEX: dict[str, slice | int] = _layout(MEAS_SCALARS, MEAS_CORNERS)
 N_MEAS: int = len(MEAS_SCALARS) + 4 * len(MEAS_CORNERS)
 
 

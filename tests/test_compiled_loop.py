@@ -141,6 +141,15 @@ def test_a_wheel_off_the_road_stops_the_compiled_run_with_its_position():
     assert str(errs[True]) == str(errs[False])
 
 
+def test_the_measurement_vector_holds_every_measurement_once():
+    fields = [f.name for f in dataclasses.fields(Measurements)]
+    assert sorted(MEAS_INDEX) == sorted(fields)
+    covered = []
+    for idx in MEAS_INDEX.values():
+        covered.extend(range(idx.start, idx.stop) if isinstance(idx, slice) else [idx])
+    assert sorted(covered) == list(range(N_MEAS))
+
+
 def _meas(rng) -> Measurements:
     corner = {n: rng.normal(size=4) * 0.01 for n in MEAS_CORNERS}
     corner["beta"] = 0.2 + 0.05 * rng.random(4)

@@ -91,13 +91,13 @@ def test_voltage_limit_caps_motoring_torque_at_speed():
     assert np.all(vmag <= c["phase_voltage_limit_V"] * (1 + 1e-9))
     assert d.torque[0] == pytest.approx(200 * p.motor.gearbox_efficiency, rel=0.01)
     assert d.torque[2] < 0.2 * 200 and d.torque[3] <= 0.0  # no motoring torque left
-    # braking against the motion: full rated torque, not more, while the current loop
-    # holds; with the voltage saturated (0.9 of base speed and up) the current is the
-    # windings' (docs/actuator.md): measured 1.9 % over the rating at 0.9, below at 1.1+
+    # braking against the motion: full rated torque, never more; with the voltage
+    # saturated (0.9 of base speed and up) the current is the windings' and may pass
+    # the peak current (docs/actuator.md: 63.2 A at 0.9), the torque stays at the rating
     d2 = PMSMDrive(p, DT)
     _run(d2, [-273.0] * 4, rate, 500)
     assert d2.torque[0] == pytest.approx(-p.peak_torque_Nm, rel=1e-3)
-    assert np.all(np.abs(d2.torque) <= p.peak_torque_Nm * 1.03)
+    assert np.all(np.abs(d2.torque) <= p.peak_torque_Nm)
 
 
 def test_i2t_folds_the_limit_back_to_continuous_torque_on_time():
