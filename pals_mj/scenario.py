@@ -59,8 +59,9 @@ class Scenario:
     """Left/right tracks of the ISO road: 'exponential' (coherent at long wavelengths,
     ``C(n) = exp(-2 n B)`` with B the mean track; docs/roads.md) or 'independent'."""
     controller: str = "passive"
-    actuator: str = "lag"
-    """Actuator model: 'lag' (25 Hz torque lag) or 'pmsm' (d-q drive, battery power)."""
+    actuator: str = "pmsm"
+    """Actuator model: 'pmsm' (default: d-q drive, battery power) or 'lag' (25 Hz torque
+    lag, the synthesis plant's actuator)."""
     sensors: SensorSpec = dataclasses.field(default_factory=SensorSpec)
     """Noise and delay of what the controller measures (docs/interface.md)."""
     physics_dt_s: float = 0.001

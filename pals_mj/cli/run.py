@@ -88,9 +88,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--controller-dir", default=None, metavar="DIR",
                    help="folder with hinf.json / mu.json (what `pals synth --out-dir` writes) "
                    "for the robust schemes; default the shipped controllers")
-    p.add_argument("--actuator", default="lag", choices=("lag", "pmsm"),
-                   help="actuator model: lag (25 Hz torque lag, default) or pmsm (d-q drive "
-                   "with voltage/I2t limits and battery power)")
+    p.add_argument("--actuator", default="pmsm", choices=("lag", "pmsm"),
+                   help="actuator model: pmsm (default: d-q drive with voltage/I2t limits "
+                   "and battery power) or lag (25 Hz torque lag, the synthesis plant's)")
     p.add_argument("--sensor-noise", default=None, metavar="FIELD=STD[,...]",
                    help="white noise on what the controller measures, per Measurements field "
                    "in its unit, e.g. heave_acc=0.05,susp_defl=1e-4")

@@ -235,9 +235,10 @@ class ActuatorParams:
     torque_bandwidth_Hz: float = 25.0
     """Closed q-axis current loop as a first-order torque lag (draft of the paper);
     the PMSM drive's current loops are tuned to it."""
-    drive: str = "lag"
-    """Actuator model: 'lag' (first-order torque lag + clip) or 'pmsm' (d-q drive,
-    voltage and I^2 t limits, battery power; docs/actuator.md)."""
+    drive: str = "pmsm"
+    """Actuator model: 'pmsm' (default: d-q drive, voltage and I^2 t limits, battery
+    power) or 'lag' (first-order torque lag + clip, the synthesis plant's actuator);
+    docs/actuator.md."""
     motor: PMSMParams = field(default_factory=PMSMParams)
     """The motor and drive of the 'pmsm' model."""
 
