@@ -73,7 +73,8 @@ def _column(chunks, component):
 # --------------------------------------------------------- the batch recording
 @pytest.fixture(scope="module")
 def bump_run(tmp_path_factory):
-    sc = Scenario(duration_s=1.0, bump_start_m=5.5)
+    # the lag actuator: its battery_power is all NaN, which the recording must leave out
+    sc = Scenario(duration_s=1.0, bump_start_m=5.5, actuator="lag")
     sim = build_simulation(sc, config_overrides={"settle_s": 0.3})
     result = sim.run()
     path = tmp_path_factory.mktemp("brec") / "recording.rrd"

@@ -69,7 +69,7 @@ def test_compiled_loop_streams_in_chunks_like_the_python_loop(tmp_path):
     """A log chunk of 97 rows makes the kernel hand back to Python 16 times."""
     sim, a = _run("hinf", True, duration=1.5)
     sc = Scenario(road="iso8608", road_class="C", speed_kmh=100.0, duration_s=1.5, seed=3,
-                  controller="hinf")
+                  controller="hinf", actuator="lag")
     s2 = Simulation(sc.vehicle(), make_controller("hinf"), sc.sim_config(),
                     heightfield=sc.heightfield())
     b = s2.run(stream_dir=tmp_path / "run", chunk_rows=97)

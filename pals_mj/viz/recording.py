@@ -394,17 +394,24 @@ def save_chunks(path: Path, chunks, app_id: str, recording_id: str, blueprint=No
 
 #: Samples a signal in a batch recording at most (:func:`record_batch_run`): a 20 s ride
 #: run at 1 kHz keeps every sample; the 400 s ISO 4138 ramp is recorded at 1/7 of its
-#: log rate (143 Hz: its content is below 5 Hz), ~7x smaller than at full rate.
+#: log rate (143 Hz: its content is below 5 Hz).
 BATCH_MAX_SIGNAL_SAMPLES = 60_000
+#: 3D poses in a batch recording at most: 50 Hz up to 200 s, slower beyond (25 Hz for
+#: the 400 s ramp). Measured on that ramp: 209 MiB at full rate, 55 MiB with the
+#: signal cap, and the poses' share halves again with this one.
+BATCH_MAX_POSES = 10_000
 
 
 def record_batch_run(result: RunResult, path: str | Path, model: mujoco.MjModel,
                      run_id: str) -> Path:
     """A batch run's recording: :func:`record_run` with :data:`BATCH_SIGNALS`, poses at
-    50 Hz, at most :data:`BATCH_MAX_SIGNAL_SAMPLES` samples a signal, the recording id
-    from ``run_id`` (:func:`recording_id_for`) and no blueprint (``pals view BATCH``
-    writes one for the runs it opens, side by side)."""
-    return record_run(result, path, model, signals=BATCH_SIGNALS,
+    50 Hz (at most :data:`BATCH_MAX_POSES`), at most :data:`BATCH_MAX_SIGNAL_SAMPLES`
+    samples a signal, the recording id from ``run_id`` (:func:`recording_id_for`) and
+    no blueprint (``pals view BATCH`` writes one for the runs it opens, side by side)."""
+    t = np.asarray(result.signals["t"])
+    span = float(t[-1] - t[0]) if t.size > 1 else 0.0
+    pose_rate = 50.0 if span <= 0.0 else min(50.0, BATCH_MAX_POSES / span)
+    return record_run(result, path, model, signals=BATCH_SIGNALS, pose_rate_hz=pose_rate,
                       recording_id=recording_id_for(run_id), blueprint=False,
                       max_signal_samples=BATCH_MAX_SIGNAL_SAMPLES)
 
