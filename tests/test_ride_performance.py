@@ -35,6 +35,7 @@ FS = 1000.0
 
 
 def _run(controller: str, mass: float, **kw):
+    """A run on the default actuator (the PMSM drive) unless ``actuator`` is given."""
     sc = Scenario(sprung_mass_kg=mass, controller=controller, **kw)
     sim = Simulation(sc.vehicle(), make_controller(controller), sc.sim_config(),
                      heightfield=sc.heightfield())
@@ -54,11 +55,11 @@ def _lca_margin(r, sim) -> float:
     return out
 
 
-def _road_figures(controller: str, mass: float) -> dict:
+def _road_figures(controller: str, mass: float, **kw) -> dict:
     psd, rms_z, dlt, sat, margin, tq = [], [], [], [], [], []
     for s in SEEDS:
         r, sim = _run(controller, mass, road="iso8608", road_class="C", speed_kmh=100.0,
-                      duration_s=T_ROAD, seed=s)
+                      duration_s=T_ROAD, seed=s, **kw)
         f, p = signal.welch(r["heave_acc"], fs=FS, nperseg=int(4 * FS), detrend="constant")
         psd.append(p)
         rms_z.append(float(np.sqrt(np.mean(r["heave_acc"] ** 2))))
@@ -73,12 +74,17 @@ def _road_figures(controller: str, mass: float) -> dict:
 
 @pytest.fixture(scope="module")
 def road():
+    """The bars on the default actuator (the PMSM drive); the comparisons with linear
+    designs (the witness, the linear prediction) on the lag, the actuator those designs
+    model (docs/actuator.md)."""
     out = {}
     for m in MASSES:
         out[("passive", m)] = _road_figures("passive", m)
         out[("mu", m)] = _road_figures("mu", m)
-        out[("witness", m)] = _road_figures(WITNESS, m)
+        out[("passive-lag", m)] = _road_figures("passive", m, actuator="lag")
+        out[("witness-lag", m)] = _road_figures(WITNESS, m, actuator="lag")
     out[("hinf", 2700.0)] = _road_figures("hinf", 2700.0)
+    out[("mu-lag", 2700.0)] = _road_figures("mu", 2700.0, actuator="lag")
     return out
 
 
@@ -108,10 +114,11 @@ def _dlt_ratio(road, case) -> np.ndarray:
 
 @pytest.mark.parametrize("case", CASES, ids=[f"{c}-{m:.0f}" for c, m in CASES])
 def test_rms_tire_deflection_within_5_percent_of_passive(road, case):
-    """Measured worst corner, PALS-mu (minimax D-K) 1.024 / 1.003 / 0.986 at 2403 /
-    2700 / 2997 kg, PALS-H-inf 1.005 at 2700 kg (the second weight search,
-    docs/weights.md; the first default gave 1.16 / 1.13 / 1.10 and this was a strict
-    xfail). The goal, not above passive, is missed by 2.4 % at the light car."""
+    """Measured worst corner on the PMSM drive, PALS-mu (minimax D-K) 1.021 / 0.999 /
+    0.982 at 2403 / 2700 / 2997 kg, PALS-H-inf 1.001 at 2700 kg (on the lag 1.024 /
+    1.003 / 0.986 and 1.005; the second weight search, docs/weights.md and
+    docs/actuator.md; the first default gave 1.16 / 1.13 / 1.10 and this was a strict
+    xfail). The goal, not above passive, is missed by 2.1 % at the light car."""
     ratio = _dlt_ratio(road, case)
     assert ratio.max() <= 1.05, f"{case}: RMS dl_t / passive per corner {np.round(ratio, 3)}"
 
@@ -122,9 +129,10 @@ def test_a_body_sensor_lti_controller_meets_every_ride_bar(road, mass):
     missed the dl_t bar, that the bar is no limit of the car): the
     convex-design witness (same measurements z_s'', theta'', phi'') meets every bar at
     once in MuJoCo (measured: 10.3 / 11.0 / 10.4 dB, -39 / -40 / -41 %, worst dl_t
-    0.99 / 0.96 / 0.93, saturated <= 0.12 %; docs/weights.md). Floors, not the
-    figures: a regression of the design or of the car fails it."""
-    fig, p = road[("witness", mass)], road[("passive", mass)]
+    0.99 / 0.96 / 0.93, saturated <= 0.12 %; docs/weights.md), on the lag actuator it
+    was designed for. Floors, not the figures: a regression of the design or of the
+    car fails it."""
+    fig, p = road[("witness-lag", mass)], road[("passive-lag", mass)]
     db = _band_db(fig, p)
     red = 1 - fig["rms_z"].mean() / p["rms_z"].mean()
     ratio = fig["dlt"].mean(axis=0) / p["dlt"].mean(axis=0)
@@ -143,7 +151,7 @@ def test_saturation_under_1_percent_and_no_bump_stop(road, case):
 
 def _linear_vs_mujoco(road) -> tuple[float, int]:
     """Worst 1-Hz band (1-10 Hz) difference of the reduction vs passive, linear loop vs
-    MuJoCo (PALS-mu, 2700 kg), dB, and where."""
+    MuJoCo (PALS-mu, 2700 kg, the lag actuator the linear model has), dB, and where."""
     lep = linear_equivalent()
     k = load_controller(controller_file_path("mu")).sys
     # The linear PSDs as the MuJoCo side's estimator sees them: the Welch average
@@ -152,7 +160,7 @@ def _linear_vs_mujoco(road) -> tuple[float, int]:
     f = np.arange(0.005, 40.0, 0.005)
     lin_c = welch_expected(f, ride_response(lep, k, f).psd("zdd_s"), FS, int(4 * FS))
     lin_p = welch_expected(f, ride_response(lep, None, f).psd("zdd_s"), FS, int(4 * FS))
-    mc, mp = road[("mu", 2700.0)], road[("passive", 2700.0)]
+    mc, mp = road[("mu-lag", 2700.0)], road[("passive-lag", 2700.0)]
     worst, at = 0.0, 0
     for lo in range(1, 10):
         b = (f >= lo) & (f <= lo + 1)

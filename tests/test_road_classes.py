@@ -34,8 +34,15 @@ def test_every_class_completes_or_stops_with_the_documented_message(road_class, 
 
 @pytest.mark.parametrize("road_class", list("ACEGH"))
 def test_the_car_starts_on_the_road(road_class):
-    """After placement and settling every tire touches the road within 1 mm at t = 0."""
-    sc = Scenario(road="iso8608", road_class=road_class, speed_kmh=60.0, duration_s=1.0, seed=3)
+    """After placement and settling every tire touches the road within 1 mm at t = 0.
+
+    On the lag actuator: placement is the subject. With the PMSM drive the settling drop
+    on class H turns the rockers past the drive's base speed, where the back-EMF beats
+    the 48 V bus and the windings brake at zero demand (up to 165 N m measured), which
+    slows the settling: after 1.5 s the RR tire is still 7 mm off the road (in contact
+    after 3 s; docs/actuator.md)."""
+    sc = Scenario(road="iso8608", road_class=road_class, speed_kmh=60.0, duration_s=1.0, seed=3,
+                  actuator="lag")
     sim = Simulation(sc.vehicle(), PassiveController(), sc.sim_config(),
                      heightfield=sc.heightfield())
     sim.reset()
