@@ -90,6 +90,8 @@ def paper_table(rows: list[dict]) -> list[dict]:
             band = BANDS.get(pn.unit)
             verdict = ("within band" if band is not None and abs(diff) <= band
                        else "outside band")
+            if verdict == "outside band" and not note:
+                note = pn.differs
         out.append({"case": pn.case, "scheme": pn.scheme, "mass": pn.mass, "paper": pn.paper,
                     "unit": pn.unit, "ours": ours, "diff": diff, "verdict": verdict,
                     "note": note})

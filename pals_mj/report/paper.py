@@ -41,24 +41,46 @@ class PaperNumber:
     """Table column times this = the number in ``unit`` (W -> kW: 1e-3)."""
     absolute: bool = False
     """Compare magnitudes (the paper's sign convention differs from ours)."""
+    differs: str = ""
+    """Why ours differs, where it does (a measured reason and where it is shown); the
+    report's note for a number outside the band."""
 
 
-def _psd(scheme, mass_name, m, paper):
+#: Measured reasons (the report's note where ours is outside the band).
+_WHY_HINF_NOM = ("our H-inf meets every ride bar at every payload (tire deflection <= 1.05 x "
+                 "passive among them); the best design of the weight search gives 12.5 dB "
+                 "(3.5-4.5 Hz band, lag), the PMSM drive costs 0.6 dB (docs/weights.md, "
+                 "docs/actuator.md)")
+_WHY_HINF_OFF = ("the paper's H-inf loses its gain off M_nom, ours keeps it: measured over "
+                 "2403-2997 kg (tests/test_ride_performance.py, docs/weights.md)")
+_WHY_POWER_BUMP = ("same order; our motor (R, L, bus, gearbox) is chosen, the paper gives no "
+                   "datasheet (docs/actuator.md), and our controllers differ")
+_WHY_ROLL = ("our car reaches 8 m/s^2 at its adhesion limit with the passive body on its bump "
+             "stops; the rockers' 273 N m remove 1.5 deg of 7.1 (docs/handling.md, "
+             "'Differences')")
+_WHY_POWER_STEER = ("less roll moment to add at our car's adhesion limit (the roll row) and our "
+                    "chosen motor (docs/handling.md, docs/actuator.md)")
+
+
+def _psd(scheme, mass_name, m, paper, differs=""):
     return PaperNumber("random road C, 100 km/h: z_s'' PSD reduction at 4 Hz", scheme, mass_name,
-                       paper, "dB", "iso8608", "heave_acc_psd4hz_impr_db", m)
+                       paper, "dB", "iso8608", "heave_acc_psd4hz_impr_db", m, differs=differs)
 
 
 def _bump(what, column, scheme, mass_name, m, paper):
     return PaperNumber(f"bump 0.05 x 2 m, 20 km/h: peak-to-peak reduction of {what}", scheme,
-                       mass_name, paper, "%", "bump", column, m)
+                       mass_name, paper, "%", "bump", column, m,
+                       differs=_WHY_HINF_OFF if scheme == "hinf" and mass_name != "M_nom"
+                       else "")
 
 
 _NO_POWER = "battery power needs actuator = 'pmsm' in the batch's bump runs"
 _NO_MANOEUVRE = "the manoeuvre's figure could not be formed from the run"
 
 PAPER_NUMBERS: tuple[PaperNumber, ...] = (
-    _psd("hinf", "M_nom", M_NOM, 14.1), _psd("mu", "M_nom", M_NOM, 12.4),
-    _psd("hinf", "M_min", M_MIN, 4.8), _psd("hinf", "M_max", M_MAX, 4.5),
+    _psd("hinf", "M_nom", M_NOM, 14.1, _WHY_HINF_NOM), _psd("mu", "M_nom", M_NOM, 12.4),
+    _psd("hinf", "M_min", M_MIN, 4.8, _WHY_HINF_OFF),
+    _psd("hinf", "M_max", M_MAX, 4.5, _WHY_HINF_OFF),
     _psd("mu", "M_min", M_MIN, 12.3), _psd("mu", "M_max", M_MAX, 12.4),
     *[_bump(w, c, s, mn, m, v) for s, vals in (("hinf", ((70, 41), (28, 17), (22, 18))),
                                                ("mu", ((71, 39), (73, 40), (69, 38))))
@@ -67,7 +89,8 @@ PAPER_NUMBERS: tuple[PaperNumber, ...] = (
       for w, c, v in (("z_s''", "heave_acc_p2p_impr_pct", vz),
                       ("Delta l_t1 (FL tire)", "tire_defl_FL_p2p_impr_pct", vt))],
     *[PaperNumber("bump 0.05 x 2 m, 20 km/h: RMS battery power", s, mn, v, "kW", "bump",
-                  "battery_power_rms_W", m, missing=_NO_POWER, scale=1e-3)
+                  "battery_power_rms_W", m, missing=_NO_POWER, scale=1e-3,
+                  differs=_WHY_POWER_BUMP)
       for s, vals in (("hinf", (0.39, 0.51, 0.30)), ("mu", (0.58, 0.51, 0.59)))
       for (mn, m), v in zip((("M_min", M_MIN), ("M_nom", M_NOM), ("M_max", M_MAX)), vals,
                             strict=True)],
@@ -77,11 +100,12 @@ PAPER_NUMBERS: tuple[PaperNumber, ...] = (
                 missing=_NO_MANOEUVRE),
     *[PaperNumber("step steer to a_y = 8 m/s^2 (ISO 7401): roll reduction (ours: steady roll, "
                   "the mean of the last 2 s)", s, "M_nom", v, "%", "step-steer",
-                  "hd_roll_steady_rad_impr_pct", M_NOM, missing=_NO_MANOEUVRE)
+                  "hd_roll_steady_rad_impr_pct", M_NOM, missing=_NO_MANOEUVRE,
+                  differs=_WHY_ROLL)
       for s, v in (("pid", 42.0), ("pid-hinf", 40.0), ("pid-mu", 41.9))],
     *[PaperNumber("step steer to a_y = 8 m/s^2 (ISO 7401): peak battery power", s, "M_nom", v,
                   "kW", "step-steer", "battery_power_max_W", M_NOM, missing=_NO_POWER,
-                  scale=1e-3)
+                  scale=1e-3, differs=_WHY_POWER_STEER)
       for s, v in (("pid", 2.5), ("pid-hinf", 1.5), ("pid-mu", 2.0))],
     PaperNumber("brake in a turn (ISO 7975): magnitude of the mean pitch (paper: passive "
                 "-1.5 deg -> -0.4 deg; our pitch is positive nose down)", "pid", "M_nom", 0.4,
