@@ -51,7 +51,7 @@ OK, LOG_FULL, GUARD, OFF_ROAD, BAD_OUTPUT, LAW_ERROR, PROGRESS = range(7)
 ACT_LAG, ACT_PMSM = 0, 1
 
 _MEAS_COLS = np.array(meas_row_columns(), dtype=np.int64)
-_X, _YAW, _SPEED = COLUMNS["x"], COLUMNS["yaw"], COLUMNS["speed"]
+_YAW, _SPEED = COLUMNS["yaw"], COLUMNS["speed"]
 
 
 def _load_libmujoco():

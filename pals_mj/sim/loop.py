@@ -245,7 +245,7 @@ class Simulation:
         self.road.height_and_slope(x, y)
         raise OutsideHeightfieldError(f"wheel {wheel} left the road at x={x}, y={y}")
 
-    def _compiled_run_parts(self, log: RunLog) -> dict | None:
+    def _compiled_run_parts(self) -> dict | None:
         """The per-run parts of the compiled loop, or None where the controller or the
         driver has no compiled form. Asked after the first control step."""
         if self._static is None or type(self.driver) is not StraightLineDriver:
@@ -442,7 +442,7 @@ class Simulation:
         while k <= n_ctrl:
             if fast and 1 <= k < n_ctrl:  # the first period runs in Python (switch-on)
                 if parts is None:
-                    parts = self._compiled_run_parts(log)
+                    parts = self._compiled_run_parts()
                     fast = parts is not None
                 if fast:
                     clock = np.array([self.t, next_progress if progress is not None
