@@ -254,11 +254,15 @@ class ForceElements:
             self.brake_p,
         )
         if bad >= 0:
-            o = FORCE_SENSOR_STRIDE * bad
-            x = float(d.sensordata[self.sensor_idx[o]])
-            y = float(d.sensordata[self.sensor_idx[o + 1]])
-            self.road.height_and_slope(x, y)  # raises the road's own error with the ranges
-            raise OutsideHeightfieldError(f"wheel {bad} left the road at x={x}, y={y}")
+            self.raise_off_road(d, bad)
+
+    def raise_off_road(self, d: mujoco.MjData, wheel: int) -> None:
+        """Raise the road's error for ``wheel``, whose contact query left the road."""
+        o = FORCE_SENSOR_STRIDE * wheel
+        x = float(d.sensordata[self.sensor_idx[o]])
+        y = float(d.sensordata[self.sensor_idx[o + 1]])
+        self.road.height_and_slope(x, y)  # raises the road's own error with the ranges
+        raise OutsideHeightfieldError(f"wheel {wheel} left the road at x={x}, y={y}")
 
     def _apply_python(self, d: mujoco.MjData, dt: float) -> None:
         s = d.sensordata[self.sensor_idx]

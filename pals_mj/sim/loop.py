@@ -19,7 +19,7 @@ import mujoco
 import numpy as np
 
 from pals_mj.actuator import PMSMDrive, RockerActuators, make_actuator
-from pals_mj.conventions import COLUMNS, FORCE_SENSOR_STRIDE, N_COLUMNS
+from pals_mj.conventions import COLUMNS, N_COLUMNS
 from pals_mj.drivers.steering import (
     rack_of_steering_wheel,
     steering_arm_m,
@@ -235,15 +235,7 @@ class Simulation:
                                float(self.cfg.physics_dt_s), st["mjd"], st["frc"],
                                self._act_parts(), dvars)
         if bad >= 0:
-            self._raise_off_road(bad)
-
-    def _raise_off_road(self, wheel: int) -> None:
-        """The force elements' error for a wheel off the road (as ForceElements.apply)."""
-        f, s = self.forces, self.data.sensordata
-        o = FORCE_SENSOR_STRIDE * wheel
-        x, y = float(s[f.sensor_idx[o]]), float(s[f.sensor_idx[o + 1]])
-        self.road.height_and_slope(x, y)
-        raise OutsideHeightfieldError(f"wheel {wheel} left the road at x={x}, y={y}")
+            self.forces.raise_off_road(d, bad)
 
     def _compiled_run_parts(self) -> dict | None:
         """The per-run parts of the compiled loop, or None where the controller or the
@@ -284,11 +276,11 @@ class Simulation:
         dvars[0], dvars[1] = self.forces.drive_torque_Nm, self.forces.brake_torque_Nm
         dvars[2:6] = self._demand
         dvars[6] = self._swa
+        law = parts["law"]
         while True:
             counters = np.array([log.n_rows, log.n_poses, log._row0, log._pose0, log.n_log,
                                  log.n_pose, log.pose_every], dtype=np.int64)
             lg = (log.t, log.rows, log.qpos, log.t_pose, counters)
-            law = parts["law"]
             code, k1, info = ck.run_block(
                 k, n_ctrl, clock, n_sub, float(cfg.physics_dt_s), float(cfg.control_dt_s),
                 log_every, check_every, *st["steps"], m._address, d._address, st["mjd"],
@@ -315,7 +307,7 @@ class Simulation:
                 raise SimulationDiverged(self.t, "the compiled loop's guard flagged a state the "
                                          "Python guard passes (report this)", self._snapshot())
             elif code == ck.OFF_ROAD:
-                self._raise_off_road(int(info))
+                self.forces.raise_off_road(d, int(info))
             elif code == ck.BAD_OUTPUT:
                 out = parts["out"].copy()
                 raise ControllerOutputError(
