@@ -56,7 +56,7 @@ _WHY_HINF_OFF = ("the paper's H-inf loses its gain off M_nom, ours keeps it: mea
 _WHY_POWER_BUMP = ("same order; our motor (R, L, bus, gearbox) is chosen, the paper gives no "
                    "datasheet (docs/actuator.md), and our controllers differ")
 _WHY_ROLL = ("our car reaches 8 m/s^2 at its adhesion limit with the passive body on its bump "
-             "stops; the rockers' 273 N m remove 1.5 deg of 7.1 (docs/handling.md, "
+             "stops; the rockers at peak torque remove 1.5 deg of 7.1 (docs/handling.md, "
              "'Differences')")
 _WHY_POWER_STEER = ("less roll moment to add at our car's adhesion limit (the roll row) and our "
                     "chosen motor (docs/handling.md, docs/actuator.md)")
