@@ -7,6 +7,7 @@ equivalent), ``physics`` (tires, dampers, force kernel), ``actuator``,
 entry is :func:`pals_mj.scenario.run_scenario`.
 """
 
-from pals_mj import _moved
+from pals_mj import _kernel_cache, _moved
 
+_kernel_cache.install()  # before any kernel module is imported
 _moved.install()

@@ -142,7 +142,7 @@ def strut_vel_slice() -> slice:
 def quat_to_rpy(w: float, x: float, y: float, z: float) -> tuple[float, float, float]:
     """MuJoCo quaternion (w, x, y, z) -> ISO roll, pitch, yaw (Z-Y-X intrinsic), rad.
 
-    Plain scalar code: the sensing kernel compiles this same function with numba.
+    Plain scalar code: numba compiles this same function into the sensing kernel.
     """
     roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
     pitch = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))

@@ -67,8 +67,8 @@ def surface_query(table, nrow, ncol, x0, y0, dx, dy, x, y):
 
     ``table`` holds the vertex heights (m) row by row (row = y, column = x), the
     field's corner is at ``(x0, y0)`` with spacings ``dx, dy``. Returns
-    ``(z, dz/dx, dz/dy, inside)``. Pure scalar code, so the tire force elements
-    can also compile it with numba; MuJoCo splits each cell along the diagonal
+    ``(z, dz/dx, dz/dy, inside)``. Pure scalar code: numba compiles it into the
+    tire force elements; MuJoCo splits each cell along the diagonal
     (r, c)-(r+1, c+1).
     """
     u = (x - x0) / dx

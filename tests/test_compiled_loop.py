@@ -238,3 +238,87 @@ def test_mujoco_step_functions_are_the_bindings_library():
         step2(m._address, d2._address)
     np.testing.assert_array_equal(d1.qpos, d2.qpos)
     np.testing.assert_array_equal(d1.qvel, d2.qvel)
+
+
+# ------------------------------------------------------------- the manoeuvre drivers
+def _manoeuvre_run(manoeuvre: str, controller: str, compiled: bool, **kw):
+    from pals_mj.drivers.manoeuvres import manoeuvre_defaults
+    from pals_mj.scenario import build_simulation
+
+    fields = {**manoeuvre_defaults(manoeuvre), "manoeuvre": manoeuvre, **kw}
+    sim = build_simulation(Scenario(controller=controller, **fields),
+                           config_overrides={"compiled_loop": compiled})
+    return sim, sim.run()
+
+
+@pytest.mark.parametrize("manoeuvre, controller, kw", [
+    ("steady-cornering", "pid-hinf", {"ramp_s": 2.0, "duration_s": 2.0}),
+    ("step-steer", "pid", {"duration_s": 2.0}),
+    # the brake starts inside the run: path following, the held hand wheel, braking
+    ("brake-in-turn", "pid-mu", {"brake_start_s": 1.5, "duration_s": 2.5}),
+])
+def test_manoeuvre_runs_are_the_python_loops_bit_for_bit(manoeuvre, controller, kw):
+    fast, a = _manoeuvre_run(manoeuvre, controller, True, **kw)
+    slow, b = _manoeuvre_run(manoeuvre, controller, False, **kw)
+    assert fast.compiled_steps == round(fast.cfg.duration_s / fast.cfg.control_dt_s) - 1
+    assert slow.compiled_steps == 0
+    for sig in a.signals:
+        np.testing.assert_array_equal(np.asarray(a[sig]), np.asarray(b[sig]), err_msg=sig)
+    swa = np.asarray(a["steering_wheel_angle"])
+    assert np.ptp(swa) > 0.05  # the driver steered
+    if manoeuvre == "brake-in-turn":
+        assert np.max(np.asarray(a["brake_torque"])) > 1000.0  # and braked
+        assert fast.driver.held_swa == slow.driver.held_swa is not None
+        assert fast.driver.decel.integral == slow.driver.decel.integral != 0.0
+    else:
+        assert fast.driver.speed.integral == slow.driver.speed.integral
+
+
+def test_driver_kernel_is_each_drivers_command_over_random_states():
+    """driver_step against the Python drivers, state after state, both phases of the
+    brake in a turn included; the state written back by store() continues the run."""
+    from pals_mj.drivers.kernels import driver_step
+    from pals_mj.drivers.manoeuvre import BrakeInTurnDriver, SteeringTableDriver, ramp_table
+    from pals_mj.drivers.steering import rack_of_steering_wheel
+    from pals_mj.interface import VehicleState
+    from pals_mj.vehicle.params import VehicleParams
+
+    vp = VehicleParams()
+    rng = np.random.default_rng(7)
+    dt = 0.001
+    for make in (lambda: SteeringTableDriver(*ramp_table(60.0, 2.0, 0.5), 20.0, vp),
+                 lambda: BrakeInTurnDriver(vp, -40.0, 15.0, 1.0, 5.0, brake_rise_s=0.2)):
+        py, ker = make(), make()
+        packed = ker.compiled_driver(dt, vp)
+        dv = np.zeros(7)
+        for k in range(3000):
+            st = VehicleState(t=k * dt, x=rng.normal(5, 5), y=rng.normal(0, 3),
+                              yaw=rng.normal(0, 3), speed=rng.normal(15, 5),
+                              lateral_velocity=rng.normal(0, 1), yaw_rate=0.0,
+                              longitudinal_acc=rng.normal(-3, 2), lateral_acc=0.0)
+            cmd = py.command(dt, st)
+            rack = driver_step(packed.kind, packed.params, packed.state, packed.table, dt,
+                               st.t, st.x, st.y, st.y, st.yaw, st.speed, st.lateral_velocity,
+                               st.longitudinal_acc, dv)
+            assert (dv[0], dv[1], dv[6]) == (cmd.drive_torque_Nm, cmd.brake_torque_Nm,
+                                             cmd.steering_wheel_angle_rad), k
+            assert rack == rack_of_steering_wheel(vp, cmd.steering_wheel_angle_rad)
+        packed.store()
+        assert vars(ker.speed) == vars(py.speed)
+        if isinstance(py, BrakeInTurnDriver):
+            assert (ker._ey_int, ker._swa_n, ker.held_swa) == (py._ey_int, py._swa_n,
+                                                               py.held_swa)
+            assert vars(ker.decel) == vars(py.decel)
+
+
+def test_a_driver_subclass_keeps_the_python_loop():
+    from pals_mj.drivers.manoeuvre import SteeringTableDriver, step_steer_table
+    from pals_mj.vehicle.params import VehicleParams
+
+    class Mine(SteeringTableDriver):
+        pass
+
+    vp = VehicleParams()
+    assert Mine(*step_steer_table(30.0), 20.0, vp).compiled_driver(0.001, vp) is None
+    assert SteeringTableDriver(*step_steer_table(30.0), 20.0, vp).compiled_driver(
+        0.001, vp) is not None

@@ -154,3 +154,50 @@ def test_cli_modules_are_thin():
         src = path.read_text()
         for forbidden in ("Simulation(", "hinf_synthesis(", "generalized_plant(", "mj_step"):
             assert forbidden not in src, f"{path.name} calls {forbidden}"
+
+
+#: Code that numba compiles: a decorator, a numba import, or a plain function that a
+#: kernel compiles (its docstring says so, as tire.py and conventions.py do).
+NUMBA_USE = re.compile(r"^\s*(@numba\.|@njit|import numba|from numba)|numba compiles",
+                       re.MULTILINE)
+
+
+def test_every_numba_module_is_in_the_kernel_cache_stamp():
+    """numba stamps a cached function with its own file only; the compiled loop inlines
+    kernels of other files, so pals_mj._kernel_cache stamps all of them with every kernel
+    source. A module that uses numba outside KERNEL_SOURCES would go stale unseen."""
+    import os
+
+    from pals_mj import _kernel_cache as kc
+
+    covered = {os.path.realpath(p) for p in kc.kernel_source_files()}
+    users = []
+    for pkg in kc.package_roots().values():
+        for folder, dirs, files in os.walk(pkg, followlinks=True):
+            dirs[:] = [d for d in dirs if d != "__pycache__"]
+            for f in files:
+                path = os.path.join(folder, f)
+                if f.endswith(".py") and f != "_kernel_cache.py":
+                    with open(path, encoding="utf-8") as fh:
+                        if NUMBA_USE.search(fh.read()):
+                            users.append(os.path.realpath(path))
+    assert len(users) >= 8
+    missing = sorted(set(users) - covered)
+    assert not missing, f"numba modules outside the kernel cache stamp: {missing}"
+
+
+def test_the_compiled_loop_is_cached_under_the_kernel_stamp():
+    from numba.core import caching
+
+    from pals_mj import _kernel_cache as kc
+    from pals_mj.sim import compiled
+
+    assert caching.CacheImpl._locator_classes[0].__name__.startswith("PalsMj")
+    locator = compiled.run_block._cache._impl.locator
+    assert locator.get_source_stamp() == kc.kernel_source_stamp()
+    assert len(kc.kernel_source_stamp()) == 64
+    # the built-in laws (pals_mj.controllers, its own folder in the source tree) too
+    from pals_mj.controllers.runtime import kernels
+
+    assert kernels.builtin_law._cache._impl.locator.get_source_stamp() == \
+        kc.kernel_source_stamp()

@@ -20,12 +20,21 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from pals_mj.drivers.kernels import (
+    BRAKE_IN_TURN,
+    NO_TABLE,
+    STEERING_TABLE,
+    PackedDriver,
+    manoeuvre_head,
+    wrap_angle,
+)
 from pals_mj.drivers.longitudinal import (
     DecelerationController,
     DecelerationParams,
     SpeedHold,
     split,
 )
+from pals_mj.drivers.steering import steering_arm_m
 from pals_mj.drivers.straight import DriverParams
 from pals_mj.interface import DriverCommand, VehicleState
 from pals_mj.vehicle.params import ParameterError, VehicleParams, check_range
@@ -90,6 +99,20 @@ class SteeringTableDriver:
         return DriverCommand(drive_torque_Nm=drive, brake_torque_Nm=brake,
                              steering_wheel_angle_rad=self.steering_wheel_angle(state.t))
 
+    def compiled_driver(self, dt: float, vp: VehicleParams) -> PackedDriver | None:
+        """This driver for the compiled loop (None for a subclass)."""
+        if type(self) is not SteeringTableDriver:
+            return None
+        sp = self.speed
+        state = np.array([sp.integral])
+
+        def store() -> None:
+            sp.integral = float(state[0])
+
+        params = np.array(_head(sp, self.max_brake, vp))
+        return PackedDriver(STEERING_TABLE, params, state, np.vstack([self.times, self.angles]),
+                            store)
+
 
 class BrakeInTurnDriver:
     """ISO 7975 brake in a turn: a radius holder, then fixed hand wheel and braking.
@@ -151,12 +174,11 @@ class BrakeInTurnDriver:
         R = abs(self.R)
         cx, cy = 0.0, s * R
         dx, dy = state.x - cx, state.y - cy
-        r = math.hypot(dx, dy)
+        r = math.sqrt(dx * dx + dy * dy)  # not hypot: CPython's and libm's differ by an ulp
         e_y = s * (R - r)  # inside a left turn is to the left
         tangent = math.atan2(dy, dx) + s * math.pi / 2
         course = state.yaw + math.atan2(state.lateral_velocity, max(state.speed, 1e-3))
-        e_psi = (course - tangent + math.pi) % (2 * math.pi) - math.pi
-        return e_y, e_psi
+        return e_y, wrap_angle(course - tangent)
 
     def command(self, dt: float, state: VehicleState) -> DriverCommand:
         if state.t < self.brake_start:
@@ -164,8 +186,9 @@ class BrakeInTurnDriver:
             e_y, e_psi = self.path_errors(state)
             w, z = self.w, self.p.lateral_damping
             self._ey_int += e_y * dt
-            delta = self.L / self.R - (self.L / v**2) * (
-                2 * z * w * v * e_psi + w * w * e_y + 0.25 * w**3 * self._ey_int)
+            # Products, not powers: the compiled form computes the same bits.
+            delta = self.L / self.R - (self.L / (v * v)) * (
+                2 * z * w * v * e_psi + w * w * e_y + 0.25 * (w * w * w) * self._ey_int)
             swa = delta * self.ratio
             if state.t >= self.brake_start - self.hold_average_s:
                 self._swa_sum += swa
@@ -181,3 +204,33 @@ class BrakeInTurnDriver:
                              self.max_brake)
         return DriverCommand(drive_torque_Nm=drive, brake_torque_Nm=brake,
                              steering_wheel_angle_rad=self.held_swa)
+
+    def compiled_driver(self, dt: float, vp: VehicleParams) -> PackedDriver | None:
+        """This driver for the compiled loop (None for a subclass)."""
+        if type(self) is not BrakeInTurnDriver:
+            return None
+        sp, dc, dp = self.speed, self.decel, self.decel.p
+        alpha = 1.0 - math.exp(-2.0 * math.pi * dp.filter_Hz * dt)  # as DecelerationController
+        params = np.array(_head(sp, self.max_brake, vp) + [
+            self.R, self.L, self.w, self.p.lateral_damping, self.p.min_speed_m_per_s,
+            self.brake_start, self.hold_average_s, self.brake_rise_s, dc.target, dc.mass,
+            dc.radius, dp.kp, dp.ki_per_s, alpha, dp.stop_speed_m_per_s])
+        held = self.held_swa is not None
+        state = np.array([sp.integral, self._ey_int, self._swa_sum, float(self._swa_n),
+                          float(held), self.held_swa if held else 0.0, dc.integral,
+                          float(dc.ax_f is not None), dc.ax_f if dc.ax_f is not None else 0.0])
+
+        def store() -> None:
+            s = state
+            sp.integral, self._ey_int, self._swa_sum = float(s[0]), float(s[1]), float(s[2])
+            self._swa_n = int(s[3])
+            self.held_swa = float(s[5]) if s[4] else None
+            dc.integral = float(s[6])
+            dc.ax_f = float(s[8]) if s[7] else None
+
+        return PackedDriver(BRAKE_IN_TURN, params, state, NO_TABLE, store)
+
+
+def _head(speed: SpeedHold, max_brake_Nm: float, vp: VehicleParams) -> list[float]:
+    return manoeuvre_head(speed.v_target, speed.kp, speed.ki, max_brake_Nm, vp.steering_ratio,
+                          steering_arm_m(vp), vp.steering.rack_travel_m)

@@ -13,7 +13,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from pals_mj.vehicle.params import check_range
+import numpy as np
+
+from pals_mj.drivers.kernels import NO_TABLE, STRAIGHT, PackedDriver
+from pals_mj.drivers.steering import steering_arm_m
+from pals_mj.vehicle.params import VehicleParams, check_range
 
 __all__ = ["DriverParams", "StraightLineDriver", "Driver"]
 
@@ -73,6 +77,22 @@ class StraightLineDriver:
         rack = -delta * p.steering_arm_m
         rack = max(-p.max_rack_m, min(p.max_rack_m, rack))
         return torque, rack
+
+    def compiled_driver(self, dt: float, vp: VehicleParams) -> PackedDriver | None:
+        """This driver for the compiled loop (None for a subclass)."""
+        if type(self) is not StraightLineDriver:
+            return None
+        p = self.p
+        params = np.array([self.v_target, p.speed_kp_Nm_per_mps, p.speed_ki_Nm_per_m,
+                           self.wheelbase, p.min_speed_m_per_s, p.lateral_bandwidth_rad_s,
+                           p.lateral_damping, self.y_ref, p.steering_arm_m, p.max_rack_m,
+                           steering_arm_m(vp), vp.steering_ratio], dtype=float)
+        state = np.array([self.integral])
+
+        def store() -> None:
+            self.integral = float(state[0])
+
+        return PackedDriver(STRAIGHT, params, state, NO_TABLE, store)
 
 
 Driver = StraightLineDriver

@@ -5,10 +5,11 @@ every step: the ``Measurements`` object, the controller's ``step``, the
 driver, the actuator, the log row, the ``mj_step1``/``mj_step2`` calls. For a
 run whose parts all have a compiled form -- a controller with a compiled law
 (:class:`pals_mj.interface.CompiledController`: every built-in scheme), the
-straight-line driver, the lag or PMSM actuator, a heightfield or flat road,
-no sensor noise or delay -- :func:`run_block` does the same work per control
-period without returning to Python: sensing, the guard's checks, the log row,
-the law, the actuator demand, the driver, and the physics steps, calling
+test rig's drivers (straight line and the ISO manoeuvres), the lag or PMSM
+actuator, a heightfield or flat road, no sensor noise or delay --
+:func:`run_block` does the same work per control period without returning to
+Python: sensing, the guard's checks, the log row, the law, the actuator demand,
+the driver, and the physics steps, calling
 MuJoCo's ``mj_step1``/``mj_step2`` through ctypes on the same ``mjModel`` and
 ``mjData``. It returns to Python for a progress tick, a full log chunk, or
 anything that stops the run, which Python then reports exactly as the Python
@@ -38,6 +39,7 @@ import numpy as np
 
 from pals_mj.actuator.pmsm import _drive_step
 from pals_mj.conventions import COLUMNS, N_MEAS, meas_row_columns
+from pals_mj.drivers.kernels import driver_step
 from pals_mj.physics.forces import _apply_kernel
 from pals_mj.sim.sensing import sense
 
@@ -51,7 +53,8 @@ OK, LOG_FULL, GUARD, OFF_ROAD, BAD_OUTPUT, LAW_ERROR, PROGRESS = range(7)
 ACT_LAG, ACT_PMSM = 0, 1
 
 _MEAS_COLS = np.array(meas_row_columns(), dtype=np.int64)
-_YAW, _SPEED = COLUMNS["yaw"], COLUMNS["speed"]
+_YAW, _SPEED, _X, _Y = COLUMNS["yaw"], COLUMNS["speed"], COLUMNS["x"], COLUMNS["y"]
+_VY, _AX = COLUMNS["lateral_vel"], COLUMNS["longitudinal_acc"]
 
 
 def _load_libmujoco():
@@ -194,7 +197,8 @@ def run_block(k0, n_ctrl, clock, n_sub, dt, control_dt, log_every, check_every, 
 
     Per period, as :meth:`pals_mj.sim.loop.Simulation._run`: sense, guard check (every
     ``check_every``), log row (every ``log_every``), the law, the actuator demand, the
-    driver, ``n_sub`` physics steps, the clock.
+    driver (:func:`pals_mj.drivers.kernels.driver_step`), ``n_sub`` physics steps, the
+    clock.
     """
     qpos, qvel, qacc, xpos, xmat, sensordata, ctrl, xfrc, site_xpos, ten_length, eq_active, \
         warnings = mjd
@@ -204,10 +208,7 @@ def run_block(k0, n_ctrl, clock, n_sub, dt, control_dt, log_every, check_every, 
     wheel_dof_mask, max_velocity, max_gap, z_lo, z_hi = guard
     torque, demand, battery = act[2], act[3], act[10]
     peak = act[11]
-    dp_ = drv[0]  # v_target, kp, ki, wheelbase, min_speed, w, z, y_ref, arm, max_rack,
-    # steering arm (vehicle), steering ratio
-    integral = drv[1]
-    steer_act = drv[2]
+    drv_kind, drv_p, drv_s, drv_table, steer_act = drv
     log_t, log_rows, log_q, log_tq, counters = lg
     # counters: n_rows, n_poses, row0, pose0, n_log, n_pose, pose_every
     dem = dvars[2:6]  # the last demand (the torque_demand column)
@@ -250,18 +251,9 @@ def run_block(k0, n_ctrl, clock, n_sub, dt, control_dt, log_every, check_every, 
         for i in range(4):
             dem[i] = out[i]
             demand[i] = min(peak, max(-peak, out[i]))
-        # StraightLineDriver.step
-        speed = row[_SPEED]
-        err = dp_[0] - speed
-        integral[0] += err * control_dt
-        dvars[0] = dp_[1] * err + dp_[2] * integral[0]
-        v = max(dp_[4], abs(speed))
-        w, z = dp_[5], dp_[6]
-        delta = -(dp_[3] / (v * v)) * (2 * z * w * v * row[_YAW] + w * w * (qpos[1] - dp_[7]))
-        rack = -delta * dp_[8]
-        rack = max(-dp_[9], min(dp_[9], rack))
-        ctrl[steer_act] = rack
-        dvars[6] = -rack / dp_[10] * dp_[11]  # steering_wheel_of_rack
+        ctrl[steer_act] = driver_step(
+            drv_kind, drv_p, drv_s, drv_table, control_dt, clock[0], row[_X], row[_Y], qpos[1],
+            row[_YAW], row[_SPEED], row[_VY], row[_AX], dvars)
         bad = _physics(step1, step2, mp, dp, n_sub, dt, mjd, frc, act, dvars)
         if bad >= 0:
             return OFF_ROAD, k, bad

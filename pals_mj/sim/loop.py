@@ -20,11 +20,7 @@ import numpy as np
 
 from pals_mj.actuator import PMSMDrive, RockerActuators, make_actuator
 from pals_mj.conventions import COLUMNS, N_COLUMNS
-from pals_mj.drivers.steering import (
-    rack_of_steering_wheel,
-    steering_arm_m,
-    steering_wheel_of_rack,
-)
+from pals_mj.drivers.steering import rack_of_steering_wheel, steering_wheel_of_rack
 from pals_mj.drivers.straight import StraightLineDriver
 from pals_mj.interface import CommandDriver, Controller, Driver, Measurements, VehicleState
 from pals_mj.physics.forces import FlatSurface, ForceElements, RoadSurface
@@ -240,24 +236,23 @@ class Simulation:
     def _compiled_run_parts(self) -> dict | None:
         """The per-run parts of the compiled loop, or None where the controller or the
         driver has no compiled form. Asked after the first control step."""
-        if self._static is None or type(self.driver) is not StraightLineDriver:
+        if self._static is None:
+            return None
+        pack = getattr(self.driver, "compiled_driver", None)
+        drv = pack(self.cfg.control_dt_s, self.vp) if callable(pack) else None
+        if drv is None:
             return None
         get = getattr(self.controller, "compiled_law", None)
         law = get() if callable(get) else None
         if law is None:
             return None
-        drv, vp = self.driver, self.vp
-        p = drv.p
         return {
             "law": law,
             "sns": (int(self.chassis), self._wheel_ids, self._wheel_design_z,
                     self._tire_static_defl, self._rocker_qadr_arr, self._strut_idx,
                     self._beta_s, self._beta_tab, float(self._z0), self.forces.out),
-            "drv": (np.array([drv.v_target, p.speed_kp_Nm_per_mps, p.speed_ki_Nm_per_m,
-                              drv.wheelbase, p.min_speed_m_per_s, p.lateral_bandwidth_rad_s,
-                              p.lateral_damping, drv.y_ref, p.steering_arm_m, p.max_rack_m,
-                              steering_arm_m(vp), vp.steering_ratio], dtype=float),
-                    np.zeros(1), int(self.steer_act)),
+            "driver": drv,
+            "drv": (int(drv.kind), drv.params, drv.state, drv.table, int(self.steer_act)),
             "mv": ck.meas_vector(),
             "out": np.zeros(4),
         }
@@ -270,8 +265,6 @@ class Simulation:
         n_sub = int(round(cfg.control_dt_s / cfg.physics_dt_s))
         log_every = int(round(cfg.log_dt_s / cfg.control_dt_s))
         check_every = max(1, int(round(cfg.check_dt_s / cfg.control_dt_s)))
-        drv = parts["drv"]
-        drv[1][0] = self.driver.integral
         dvars = np.zeros(7)
         dvars[0], dvars[1] = self.forces.drive_torque_Nm, self.forces.brake_torque_Nm
         dvars[2:6] = self._demand
@@ -284,9 +277,11 @@ class Simulation:
             code, k1, info = ck.run_block(
                 k, n_ctrl, clock, n_sub, float(cfg.physics_dt_s), float(cfg.control_dt_s),
                 log_every, check_every, *st["steps"], m._address, d._address, st["mjd"],
-                parts["sns"], st["gap"], st["guard"], st["frc"], self._act_parts(), drv,
-                law.function, law.f, law.i, lg, dvars, self._row, parts["mv"], parts["out"])
+                parts["sns"], st["gap"], st["guard"], st["frc"], self._act_parts(),
+                parts["drv"], law.function, law.f, law.i, lg, dvars, self._row, parts["mv"],
+                parts["out"])
             law.store()
+            parts["driver"].store()
             self.compiled_steps += k1 - k
             k = k1
             self.t = float(clock[0])
@@ -294,7 +289,6 @@ class Simulation:
             self.forces.drive_torque_Nm, self.forces.brake_torque_Nm = dvars[0], dvars[1]
             self._demand = dvars[2:6].copy()
             self._swa = float(dvars[6])
-            self.driver.integral = float(drv[1][0])
             if code == ck.LOG_FULL:
                 log._flush()
                 continue
