@@ -11,6 +11,7 @@ from pals_mj.controllers.runtime.registry import controller_file_path, make_cont
 from pals_mj.interface import Controller
 
 
+@pytest.mark.long
 def test_pals_synth_regenerates_the_shipped_mu(tmp_path):
     shipped = load_controller(controller_file_path("mu"))
     parser = argparse.ArgumentParser()
