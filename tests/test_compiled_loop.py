@@ -248,7 +248,13 @@ def _manoeuvre_run(manoeuvre: str, controller: str, compiled: bool, **kw):
     fields = {**manoeuvre_defaults(manoeuvre), "manoeuvre": manoeuvre, **kw}
     sim = build_simulation(Scenario(controller=controller, **fields),
                            config_overrides={"compiled_loop": compiled})
-    return sim, sim.run()
+    ticks = []
+    # the progress tick hands back to Python once a second: the driver's state must
+    # carry over each re-entry
+    result = sim.run(progress=lambda t, duration: ticks.append(t))
+    assert ticks
+    sim.ticks = ticks
+    return sim, result
 
 
 @pytest.mark.parametrize("manoeuvre, controller, kw", [
@@ -262,6 +268,7 @@ def test_manoeuvre_runs_are_the_python_loops_bit_for_bit(manoeuvre, controller, 
     slow, b = _manoeuvre_run(manoeuvre, controller, False, **kw)
     assert fast.compiled_steps == round(fast.cfg.duration_s / fast.cfg.control_dt_s) - 1
     assert slow.compiled_steps == 0
+    assert fast.ticks == slow.ticks
     for sig in a.signals:
         np.testing.assert_array_equal(np.asarray(a[sig]), np.asarray(b[sig]), err_msg=sig)
     swa = np.asarray(a["steering_wheel_angle"])
