@@ -522,3 +522,23 @@ def test_a_batch_run_streams_its_log_and_gives_the_in_memory_numbers(tmp_path, m
             assert float(row[k]) == v, k
             checked += 1
     assert checked > 20 and "heave_acc_rms" in want
+
+
+@pytest.mark.parametrize("pid_hinf_db, verdict", [
+    (7.0, "holds"),           # PID-H-inf loses 3 dB, PID-mu 0.5 dB: 2.5 dB more
+    (9.6, "does not hold"),   # loses 0.4 dB: 0.1 dB less than PID-mu, no difference
+    (9.2, "does not hold"),   # 0.3 dB more: below the claim resolution
+])
+def test_a_comparison_claim_needs_more_than_the_claim_resolution(pid_hinf_db, verdict):
+    """'PID-H-inf loses more' holds only where its blending loss exceeds PID-mu's by more
+    than CLAIM_RESOLUTION_DB (a 0.0 against -0.0 dB difference once read 'holds')."""
+    from pals_mj.report.build import _qualitative
+    from pals_mj.report.paper import CLAIM_RESOLUTION_DB, M_NOM
+
+    assert CLAIM_RESOLUTION_DB == 1.0
+    figures = {"hinf": 10.0, "pid-hinf": pid_hinf_db, "mu": 10.0, "pid-mu": 9.5}
+    rows = [{"status": "ok", "sc_road": "iso8608", "sc_road_class": "C",
+             "sc_speed_kmh": 100, "sc_sprung_mass_kg": M_NOM, "sc_controller": s,
+             "heave_acc_psd4hz_impr_db": v} for s, v in figures.items()]
+    lines = dict(_qualitative(rows))
+    assert f"({verdict}:" in lines["PID-H-inf loses more"]

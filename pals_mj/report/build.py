@@ -33,7 +33,15 @@ import numpy as np
 from pals_mj.analysis.metrics import PSD_FREQ_HZ, welch_psd
 from pals_mj.batch import store
 from pals_mj.outputs import staged_dir
-from pals_mj.report.paper import BANDS, M_MAX, M_MIN, M_NOM, MANOEUVRE_CASES, PAPER_NUMBERS
+from pals_mj.report.paper import (
+    BANDS,
+    CLAIM_RESOLUTION_DB,
+    M_MAX,
+    M_MIN,
+    M_NOM,
+    MANOEUVRE_CASES,
+    PAPER_NUMBERS,
+)
 
 __all__ = ["build_report", "paper_table"]
 
@@ -128,9 +136,13 @@ def _qualitative(rows) -> list[tuple[str, str]]:
                       f"within {BANDS['dB']:g} dB)"))
     ph, h = db("pid-hinf", M_NOM), db("hinf", M_NOM)
     if None not in (ph, h, pm, m):
+        more = (h - ph) - (m - pm)
+        r = CLAIM_RESOLUTION_DB
         lines.append(("PID-H-inf loses more",
                       f"loss from blending at M_nom: PID-H-inf {h - ph:.1f} dB, PID-mu "
-                      f"{m - pm:.1f} dB ({'holds' if h - ph > m - pm else 'does not hold'})"))
+                      f"{m - pm:.1f} dB ({'holds' if more > r else 'does not hold'}: "
+                      f"PID-H-inf's loss exceeds PID-mu's by {more:.1f} dB, "
+                      f"{'more' if more > r else 'not more'} than {r:g} dB)"))
     return lines
 
 

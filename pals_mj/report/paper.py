@@ -19,6 +19,9 @@ M_MIN, M_NOM, M_MAX = PAYLOAD_SWEEP_KG[0], SPRUNG_MASS_NOMINAL_KG, PAYLOAD_SWEEP
 
 #: What we call a reproduction, per unit: |ours - paper| within this band.
 BANDS = {"dB": 3.0, "%": 15.0, "kW": 0.15, "m/s^2": 1.0, "deg": 0.3}
+#: A comparison claim ("X loses more than Y") holds only where the two figures differ by
+#: more than this (dB, 1 dB ~ 26 % in power): a smaller difference is no difference.
+CLAIM_RESOLUTION_DB = 1.0
 #: Manoeuvre groups (Scenario.manoeuvre) a PaperNumber's ``road`` may name.
 MANOEUVRE_CASES = ("steady-cornering", "step-steer", "brake-in-turn")
 
