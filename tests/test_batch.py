@@ -542,3 +542,21 @@ def test_a_comparison_claim_needs_more_than_the_claim_resolution(pid_hinf_db, ve
              "heave_acc_psd4hz_impr_db": v} for s, v in figures.items()]
     lines = dict(_qualitative(rows))
     assert f"({verdict}:" in lines["PID-H-inf loses more"]
+
+
+@pytest.mark.parametrize("roll_impr_pct, verdict", [(20.4, "holds"), (5.0, "does not hold")])
+def test_the_levelling_half_of_the_pid_mu_claim_is_judged_on_the_step_steer(roll_impr_pct,
+                                                                           verdict):
+    """'PID-mu ~ mu at high frequency while levelling at low frequency': the levelling
+    half is PID-mu's steady roll in the ISO 7401 step against passive's, beyond the %
+    band (15 points)."""
+    from pals_mj.report.build import _qualitative
+    from pals_mj.report.paper import M_NOM
+
+    rows = [{"status": "ok", "sc_road": "flat", "sc_manoeuvre": "step-steer",
+             "sc_sprung_mass_kg": M_NOM, "sc_controller": "pid-mu",
+             "hd_roll_steady_rad_impr_pct": roll_impr_pct}]
+    lines = dict(_qualitative(rows))
+    assert f"{roll_impr_pct:.1f} % below passive ({verdict}:" in \
+        lines["PID-mu levels at low frequency"]
+    assert "PID-mu levels at low frequency" not in dict(_qualitative([]))

@@ -134,6 +134,13 @@ def _qualitative(rows) -> list[tuple[str, str]]:
                       f"4 Hz PSD reduction at M_nom: PID-mu {pm:.1f} dB, mu {m:.1f} dB "
                       f"({'holds' if abs(pm - m) <= BANDS['dB'] else 'does not hold'}: "
                       f"within {BANDS['dB']:g} dB)"))
+    step = _ok(rows, "step-steer", "pid-mu", M_NOM)
+    level = step[0].get("hd_roll_steady_rad_impr_pct") if step else None
+    if level is not None and math.isfinite(level):
+        lines.append(("PID-mu levels at low frequency",
+                      f"ISO 7401 step steer at M_nom: PID-mu's steady roll {level:.1f} % below "
+                      f"passive ({'holds' if level > BANDS['%'] else 'does not hold'}: "
+                      f"more than {BANDS['%']:g} %)"))
     ph, h = db("pid-hinf", M_NOM), db("hinf", M_NOM)
     if None not in (ph, h, pm, m):
         more = (h - ph) - (m - pm)
