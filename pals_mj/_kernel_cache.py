@@ -18,6 +18,7 @@ from __future__ import annotations
 import hashlib
 import importlib.util
 import os
+import warnings
 from functools import lru_cache
 
 from numba.core import caching
@@ -107,13 +108,20 @@ def _with_project_stamp(base: type) -> type:
 # numba's own order: a user-given NUMBA_CACHE_DIR, then __pycache__, then the user's
 # cache folder.
 _LOCATORS = tuple(_with_project_stamp(b) for b in (
-    caching.UserProvidedCacheLocator, caching.InTreeCacheLocator,
-    caching.UserWideCacheLocator))
+    getattr(caching, name, None) for name in ("UserProvidedCacheLocator",
+                                              "InTreeCacheLocator", "UserWideCacheLocator"))
+    if b is not None)
 
 
 def install() -> None:
-    """Put this package's locators first in numba's list (idempotent)."""
-    classes = caching.CacheImpl._locator_classes
+    """Put this package's locators first in numba's list (idempotent). Where numba has
+    no such list (a numba whose caching internals moved), warn and leave its own."""
+    classes = getattr(getattr(caching, "CacheImpl", None), "_locator_classes", None)
+    if not isinstance(classes, list):
+        warnings.warn("pals_mj: this numba has no CacheImpl._locator_classes; kernel caches "
+                      "keep numba's per-file stamps (clear __pycache__ after editing a "
+                      "kernel)", RuntimeWarning, stacklevel=2)
+        return
     for loc in reversed(_LOCATORS):
         if loc not in classes:
             classes.insert(0, loc)

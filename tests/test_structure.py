@@ -201,3 +201,13 @@ def test_the_compiled_loop_is_cached_under_the_kernel_stamp():
 
     assert kernels.builtin_law._cache._impl.locator.get_source_stamp() == \
         kc.kernel_source_stamp()
+
+
+def test_kernel_cache_install_warns_where_numba_has_no_locator_list(monkeypatch):
+    import types
+
+    from pals_mj import _kernel_cache as kc
+
+    monkeypatch.setattr(kc, "caching", types.SimpleNamespace())
+    with pytest.warns(RuntimeWarning, match="per-file stamps"):
+        kc.install()
