@@ -41,6 +41,7 @@ from pals_mj.report.paper import (
     M_NOM,
     MANOEUVRE_CASES,
     PAPER_NUMBERS,
+    WHY_HINF_OFF,
 )
 
 __all__ = ["build_report", "paper_table"]
@@ -124,10 +125,11 @@ def _qualitative(rows) -> list[tuple[str, str]]:
                       f"spread <= {BANDS['dB']:g} dB)"))
     if None not in hi:
         loss = hi[1] - 0.5 * (hi[0] + hi[2])
+        holds = loss > BANDS["dB"]
         lines.append(("H-inf loses most of its gains off nominal",
                       f"H-inf {hi[0]:.1f} / {hi[1]:.1f} / {hi[2]:.1f} dB: off-nominal loss "
-                      f"{loss:.1f} dB ({'holds' if loss > BANDS['dB'] else 'does not hold'}: "
-                      f"loss > {BANDS['dB']:g} dB)"))
+                      f"{loss:.1f} dB ({'holds' if holds else 'does not hold'}: "
+                      f"loss > {BANDS['dB']:g} dB)" + ("" if holds else f"; {WHY_HINF_OFF}")))
     pm, m = db("pid-mu", M_NOM), db("mu", M_NOM)
     if pm is not None and m is not None:
         lines.append(("PID-mu ~ mu at high frequency",

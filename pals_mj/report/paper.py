@@ -54,7 +54,7 @@ _WHY_HINF_NOM = ("our H-inf meets every ride bar at every payload (tire deflecti
                  "passive among them); the best design of the weight search gives 12.5 dB "
                  "(3.5-4.5 Hz band, lag), the PMSM drive costs 0.6 dB (docs/weights.md, "
                  "docs/actuator.md)")
-_WHY_HINF_OFF = ("the paper's H-inf loses its gain off M_nom, ours keeps it: measured over "
+WHY_HINF_OFF = ("the paper's H-inf loses its gain off M_nom, ours keeps it: measured over "
                  "2403-2997 kg (tests/test_ride_performance.py, docs/weights.md)")
 _WHY_POWER_BUMP = ("same order; our motor (R, L, bus, gearbox) is chosen, the paper gives no "
                    "datasheet (docs/actuator.md), and our controllers differ")
@@ -73,7 +73,7 @@ def _psd(scheme, mass_name, m, paper, differs=""):
 def _bump(what, column, scheme, mass_name, m, paper):
     return PaperNumber(f"bump 0.05 x 2 m, 20 km/h: peak-to-peak reduction of {what}", scheme,
                        mass_name, paper, "%", "bump", column, m,
-                       differs=_WHY_HINF_OFF if scheme == "hinf" and mass_name != "M_nom"
+                       differs=WHY_HINF_OFF if scheme == "hinf" and mass_name != "M_nom"
                        else "")
 
 
@@ -82,8 +82,8 @@ _NO_MANOEUVRE = "the manoeuvre's figure could not be formed from the run"
 
 PAPER_NUMBERS: tuple[PaperNumber, ...] = (
     _psd("hinf", "M_nom", M_NOM, 14.1, _WHY_HINF_NOM), _psd("mu", "M_nom", M_NOM, 12.4),
-    _psd("hinf", "M_min", M_MIN, 4.8, _WHY_HINF_OFF),
-    _psd("hinf", "M_max", M_MAX, 4.5, _WHY_HINF_OFF),
+    _psd("hinf", "M_min", M_MIN, 4.8, WHY_HINF_OFF),
+    _psd("hinf", "M_max", M_MAX, 4.5, WHY_HINF_OFF),
     _psd("mu", "M_min", M_MIN, 12.3), _psd("mu", "M_max", M_MAX, 12.4),
     *[_bump(w, c, s, mn, m, v) for s, vals in (("hinf", ((70, 41), (28, 17), (22, 18))),
                                                ("mu", ((71, 39), (73, 40), (69, 38))))
