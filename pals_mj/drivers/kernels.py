@@ -2,7 +2,7 @@
 
 The compiled loop (:mod:`pals_mj.sim.compiled`) calls :func:`driver_step` once
 per control period instead of a driver's ``step``/``command``. Each driver of
-:mod:`pals_mj.drivers` packs itself (``compiled_driver(dt)``) into a
+:mod:`pals_mj.drivers` packs itself (``compiled_driver(dt, vp)``) into a
 :class:`PackedDriver`: a kind code, its parameters, its state and its steering
 table as arrays. :func:`driver_step` performs the same operations in the same
 order as the Python method, so both loops give the same run bit for bit
