@@ -66,12 +66,21 @@ def kernel_source_files() -> list[str]:
 
 @lru_cache(maxsize=1)
 def kernel_source_stamp() -> str:
-    """sha256 over the kernel sources' paths (relative to their package) and contents."""
+    """sha256 over the kernel sources' paths (relative to their package) and contents.
+
+    Independent of the layout: in the checkout the three packages are sibling folders,
+    installed ``pals_mj.controllers`` and ``pals_mj.roads`` lie inside ``pals_mj``; each
+    file is named by its innermost package and taken in (package, path) order, so a
+    wheel's kernels carry the checkout's stamp (tools/check_wheel.sh reuses its cache).
+    """
     roots = package_roots()
-    h = hashlib.sha256()
+    named = []
     for path in kernel_source_files():
-        pkg = next(p for p, r in roots.items() if _inside(path, r))
-        h.update(f"{pkg}:{os.path.relpath(path, roots[pkg])}".encode())
+        pkg = max((p for p, r in roots.items() if _inside(path, r)), key=lambda p: len(roots[p]))
+        named.append((pkg, os.path.relpath(path, roots[pkg]), path))
+    h = hashlib.sha256()
+    for pkg, rel, path in sorted(named):
+        h.update(f"{pkg}:{rel}".encode())
         with open(path, "rb") as f:
             h.update(f.read())
     return h.hexdigest()

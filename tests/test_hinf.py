@@ -116,3 +116,31 @@ def test_sweep_and_peak_refinement_against_analytic_resonance():
     assert _refine_peak(g, grid, int(np.argmax(sv))) == pytest.approx(exact, rel=1e-8)
     lp = ct.ss(ct.tf([3.0], [1.0, 1.0]))  # |G| decreasing: supremum 3 at DC
     assert _refine_peak(lp, np.logspace(-1, 2, 30), 0) == pytest.approx(3.0, rel=1e-12)
+
+
+def test_batched_sweep_is_bit_identical_to_the_per_frequency_response():
+    """``_FreqResp.sigma_max`` (one ``?trtrs`` per frequency, one batched SVD) returns
+    exactly ``norm(G(j w), 2)`` of :meth:`_FreqResp.__call__` (solve_triangular per
+    frequency), for the Fortran-ordered Schur factor and a C-ordered one: the shipped
+    reports hold the sweep peak to the last bit."""
+    from pals_mj.controllers.synthesis.hinf import _FreqResp, default_sweep
+
+    rng = np.random.default_rng(11)
+    systems = [ct.rss(int(rng.integers(1, 30)), int(rng.integers(1, 5)),
+                      int(rng.integers(1, 5))) for _ in range(12)]
+    systems.append(ct.ss(lower_lft(*_sp_example_2_11_loop())))
+    for sys in systems:
+        w = default_sweep(sys, 120)
+        for layout in ("F", "C"):
+            fr = _FreqResp(sys)
+            if sys.nstates:
+                fr.t = np.asarray(fr.t, order=layout)
+            ref = np.array([np.linalg.norm(fr(x), 2) for x in w])
+            assert np.array_equal(fr.sigma_max(w), ref), (sys.nstates, layout)
+    assert sigma_max_sweep(ct.ss([], [], [], [[2.0, 0.0]]), np.ones(3)).tolist() == [2.0] * 3
+
+
+def _sp_example_2_11_loop():
+    p = _sp_example_2_11()
+    k, _cl, _gam, _rep = hinf_synthesis(p, 1, 1)
+    return p, k, 1, 1

@@ -48,17 +48,19 @@ def test_pals_synth_regenerates_the_shipped_mu(tmp_path):
     assert mu["order_reduced"] <= 0.55 * mu["order_full"]
 
 
-@pytest.mark.xfail(strict=True, reason="on the balanced set D-K finds no K-step below its "
-                   "H-inf warm start: SB10FD fails on the D-scaled plants although the warm "
-                   "start certifies them (docs/mu_synthesis.md, issue 22); the shipped mu is "
-                   "PALS-H-inf reduced and mu-certified")
+@pytest.mark.xfail(strict=True, reason="on the balanced set D-K's K-steps lower mu (1.13 -> "
+                   "1.072 -> 1.037) but every such controller is open-loop unstable (max Re "
+                   "~+12 rad/s), and the shipped PALS-mu must be stable (stable_controller): "
+                   "it is PALS-H-inf reduced and mu-certified (docs/mu_synthesis.md, issue 20)")
 def test_shipped_mu_has_a_lower_mixed_bound_than_hinf_on_the_same_plant():
     """mu that earns its name (docs/mu_synthesis.md): the shipped PALS-mu (minimax D-K) has a lower
     mixed (real/complex) robust-performance bound than PALS-H-inf on the same uncertain
     plant. PALS-H-inf is analysed here on a 60-point grid, which can only *under*state
     its peak, against mu's figure from its own denser certificate grid (measured on
-    160 points, second-search set: H-inf 1.280, mu 1.227; balanced set: H-inf 1.1202,
-    mu 1.1233): the comparison is one-sided in H-inf's favour."""
+    160 points, second-search set: H-inf 1.280, mu 1.227; first balanced set: H-inf 1.1202,
+    mu 1.1233; balanced with the 4 Hz emphasis: H-inf 1.0604, mu's unstable best iterate
+    1.0268, the shipped stable one = H-inf reduced): the comparison is one-sided in H-inf's
+    favour."""
     from pals_mj.controllers.synthesis.dk import blocks_from_structure
     from pals_mj.controllers.synthesis.hinf import lower_lft, single_threaded_blas
     from pals_mj.controllers.synthesis.mu import default_omega, mu_analysis

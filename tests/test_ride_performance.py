@@ -105,17 +105,14 @@ def _band_db(fig_c, fig_p, lo=3.5, hi=4.5) -> float:
 
 CASES = [(k, m) for k in ("mu", "hinf") for m in MASSES]
 IDS = [f"{c}-{m:.0f}" for c, m in CASES]
-DB4_FLOOR = 2.5
-"""What the shipped ``balanced`` controllers deliver at 3.5-4.5 Hz is a hard floor (measured:
-:func:`test_4hz_band_floor`); the paper's 10 dB is a strict xfail (docs/weights.md, "The comfort
-search": on the measured front no point with a_w >= 30 % and the tire-load bar reaches it)."""
 
 
 @pytest.mark.parametrize("case", CASES, ids=IDS)
 def test_aw_at_the_cg_at_least_30_percent_below_passive(road, case):
-    """ISO 2631-1 a_w (W_k, CG), the figure the occupants feel (issue 20). Measured: H-inf
-    -33.9 / -34.5 / -34.4 %, mu -34.8 / -34.5 / -34.4 % (the second-search set's: -9 to
-    -15 % on the linear car)."""
+    """ISO 2631-1 a_w (W_k, CG), the figure the occupants feel (issue 20). Measured
+    (``balanced`` with the 4 Hz emphasis): H-inf and mu -39.3 / -38.9 / -38.8 % (the
+    first ``balanced``: -34 to -35 %; the second search's set: -9 to -15 % on the linear
+    car)."""
     ratio = road[case]["aw_wk_cg"] / road[("passive", case[1])]["aw_wk_cg"]
     assert ratio <= 0.70, f"{case}: a_w (W_k, CG) / passive = {ratio:.3f}"
 
@@ -124,7 +121,8 @@ def test_aw_at_the_cg_at_least_30_percent_below_passive(road, case):
 @pytest.mark.parametrize("band", ["4_8", "8_12"])
 def test_wk_weighted_4_8_and_8_12_hz_not_above_passive(road, case, band):
     """Where people are most sensitive: the controllers may not buy the headline by
-    amplifying these bands (the second search's default did, by 31-41 % and 12-16 %)."""
+    amplifying these bands (the second search's default did, by 31-41 % and 12-16 %).
+    Measured: 4-8 Hz 0.62 / 0.66 / 0.69, 8-12 Hz 0.77 / 0.79 / 0.81 x passive."""
     key = f"aw_wk_band_{band}_cg"
     ratio = road[case][key] / road[("passive", case[1])][key]
     assert ratio <= 1.0, f"{case}: W_k RMS {band.replace('_', '-')} Hz / passive = {ratio:.3f}"
@@ -134,24 +132,19 @@ def test_wk_weighted_4_8_and_8_12_hz_not_above_passive(road, case, band):
 def test_dynamic_tire_load_within_15_percent_of_passive(road, case):
     """RMS dynamic tire load / static load per corner against passive's (issue 20 moves the
     road-holding bar from 1.05 x passive tire deflection to this, on purpose: passive's
-    coefficient is ~0.2, so 1.15 x stays far inside the one-third contact criterion)."""
+    coefficient is ~0.2, so 1.15 x stays far inside the one-third contact criterion).
+    Measured: worst corner 1.132 / 1.102 / 1.075."""
     fig, p = road[case], road[("passive", case[1])]
     ratio = {c: fig[f"dtlc_{c}"] / p[f"dtlc_{c}"] for c in ("FL", "FR", "RL", "RR")}
     assert max(ratio.values()) <= 1.15, f"{case}: dynamic tire load / passive {ratio}"
 
 
 @pytest.mark.parametrize("case", CASES, ids=IDS)
-def test_4hz_band_floor(road, case):
-    """Measured (balanced set, PMSM drive): H-inf 5.8 / 5.5 / 5.0 dB, mu 6.0 / 5.5 / 5.0 dB
-    at 2403 / 2700 / 2997 kg (docs/car_in_turns.md, "Shipped")."""
-    db = _band_db(road[case], road[("passive", case[1])])
-    assert db >= DB4_FLOOR, f"{case}: 3.5-4.5 Hz z_s'' PSD only {db:.2f} dB below passive"
-
-
-@pytest.mark.xfail(strict=True, reason="the paper's 4 Hz point is not reached on the comfort "
-                   "front within the a_w and tire-load bars (docs/weights.md)")
-@pytest.mark.parametrize("case", CASES, ids=IDS)
 def test_4hz_band_at_least_10_db_below_passive(road, case):
+    """The paper's headline, read as the batch reads it (Welch, 4 s Hann: a 3-5 Hz kernel,
+    docs/h2_bound.md). Measured (``balanced``: a second emphasis, 2.5 x at 4 Hz, on the
+    heave comfort weight, docs/weights.md): H-inf 11.70 / 11.04 / 10.42 dB, mu 11.68 /
+    11.02 / 10.41 dB at 2403 / 2700 / 2997 kg (the first ``balanced``: 5.0-6.0 dB)."""
     db = _band_db(road[case], road[("passive", case[1])])
     assert db >= 10.0, f"{case}: 3.5-4.5 Hz z_s'' PSD only {db:.2f} dB below passive"
 

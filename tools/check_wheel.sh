@@ -3,6 +3,15 @@
 # checkout), then check that the assets load, the namespaced packages resolve to
 # the wheel, nothing is installed under the generic top-level names, and
 # `pals run` works from another directory.
+#
+# Two things are not redone each time: pip does not byte-compile the dependencies
+# (`--no-compile`: half the install time; Python compiles what it imports), and the
+# numba kernels the checkout has already compiled (`__pycache__/*.nbi|*.nbc`, e.g. by
+# the test run before this in .ci/run) are copied next to the installed sources.
+# numba takes such an entry only when its stamp, the hash of every kernel source
+# (pals_mj/_kernel_cache.py, relative paths and contents), matches the installed
+# files, so a wheel with other or missing kernel sources still compiles from scratch.
+# PALS_WHEEL_COLD=1 skips the copy (a cold install, as a user gets it).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 work=$(mktemp -d)
@@ -10,8 +19,23 @@ trap 'rm -rf "$work"' EXIT
 .venv/bin/python -m build --wheel --outdir "$work/dist" . >/dev/null
 whl=$(ls "$work"/dist/pals_mj-*.whl)
 python3 -m venv "$work/venv"
-"$work/venv/bin/python" -m pip install -q "$whl"
+"$work/venv/bin/python" -m pip install -q --no-compile "$whl"
+root=$PWD
 cd "$work"
+if [ "${PALS_WHEEL_COLD:-0}" != "1" ]; then
+  pkg=$("$work/venv/bin/python" -c "import os, pals_mj; print(os.path.dirname(pals_mj.__file__))")
+  n=0
+  for src in pals_mj controllers roads; do
+    case $src in pals_mj) dst=$pkg ;; *) dst=$pkg/$src ;; esac
+    while IFS= read -r f; do
+      rel=${f#"$root/$src/"}
+      mkdir -p "$dst/$(dirname "$rel")"
+      cp -p "$f" "$dst/$rel"
+      n=$((n + 1))
+    done < <(find "$root/$src" -path '*/__pycache__/*' \( -name '*.nbi' -o -name '*.nbc' \) 2>/dev/null)
+  done
+  echo "wheel: $n numba cache files from the checkout (taken only where the kernel stamp matches)"
+fi
 "$work/venv/bin/python" - <<'PY'
 import importlib.util, pathlib, sys, zipfile, glob
 whl = glob.glob("dist/pals_mj-*.whl")[0]

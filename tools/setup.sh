@@ -23,7 +23,18 @@ PY=${PYTHON:-python3}
 if [ ! -x .venv/bin/python ]; then
   "$PY" -m venv .venv
 fi
-.venv/bin/python -m pip install -q --upgrade pip >/dev/null
-.venv/bin/python -m pip install -q -e '.[dev]'
+# pip's part is skipped when this pyproject.toml was already installed into this venv
+# (the stamp below) and the package is still there: re-installing an installed editable
+# package rebuilds it in an isolated build environment each time (~5-10 s).
+# PALS_SETUP_FORCE=1 re-installs anyway.
+stamp=.venv/.pals-setup-stamp
+want="$(sha256sum pyproject.toml | cut -d' ' -f1) $(.venv/bin/python -c 'import sys; print(sys.version)' | head -1)"
+if [ "${PALS_SETUP_FORCE:-0}" = "1" ] || [ "$(cat "$stamp" 2>/dev/null)" != "$want" ] \
+   || ! .venv/bin/python -c "import importlib.metadata as m; m.version('pals-mj')" 2>/dev/null \
+   || [ ! -x .venv/bin/pals ]; then
+  .venv/bin/python -m pip install -q --upgrade pip >/dev/null
+  .venv/bin/python -m pip install -q -e '.[dev]'
+  echo "$want" > "$stamp"
+fi
 .venv/bin/rerun analytics disable >/dev/null 2>&1 || true
 echo "setup: ready (.venv)"

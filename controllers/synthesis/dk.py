@@ -110,6 +110,7 @@ def scale_plant(
     ncon: int,
     balance: bool = False,
     row_weight: DFit | None = None,
+    minimal: bool = False,
 ) -> ct.StateSpace:
     """``diag(D_L, I) P diag(D_R⁻¹, I)`` with the fitted D scales.
 
@@ -122,6 +123,14 @@ def scale_plant(
     ``row_weight``: a scalar weight ``W_r`` on every row closing around Δ
     (Δ and performance block): the plant of ``W_r · D N D⁻¹`` (see
     ``dk_iteration(mixed_weight=True)``).
+
+    ``minimal``: return the plant in balanced coordinates, states below
+    ``n·eps·σ₁`` of the Hankel singular values removed
+    (:func:`~pals_mj.controllers.synthesis.hinf_robust.balanced_plant`, after the
+    ``balance`` similarity if that is set). On the `balanced` weight set SB10FD fails at
+    every γ on the series realization and succeeds on this one; but the balanced
+    realization is computed from the ill-conditioned one, and with second-order D
+    sections it is exact only above ~0.3 rad/s (docs/mu_synthesis.md, issue 22).
 
     Parameters
     ----------
@@ -164,18 +173,28 @@ def scale_plant(
     DL = _diag_ss(left + [one] * nmeas)
     DR = _diag_ss(right + [one] * ncon)
     Pd = ct.series(DR, ct.ss(P.A, P.B, P.C, P.D), DL)
-    if not balance or Pd.nstates == 0:
+    if Pd.nstates == 0:
         return ct.ss(Pd.A, Pd.B, Pd.C, Pd.D)
+    if not balance:
+        out = ct.ss(Pd.A, Pd.B, Pd.C, Pd.D)
+        return _minimal(out, nmeas, ncon) if minimal else out
     import scipy.linalg as sla
 
     a = np.asarray(Pd.A, dtype=float)
     _, (sc, _perm) = sla.matrix_balance(a, permute=False, separate=True)
-    return ct.ss(
+    out = ct.ss(
         a * (1.0 / sc)[:, None] * sc[None, :],
         np.asarray(Pd.B) / sc[:, None],
         np.asarray(Pd.C) * sc[None, :],
         np.asarray(Pd.D),
     )
+    return _minimal(out, nmeas, ncon) if minimal else out
+
+
+def _minimal(Pd: ct.StateSpace, nmeas: int, ncon: int) -> ct.StateSpace:
+    from pals_mj.controllers.synthesis.hinf_robust import balanced_plant
+
+    return balanced_plant(Pd, nmeas, ncon).P
 
 
 # ---------------------------------------------------------------------------
@@ -218,6 +237,8 @@ class DKIterationRecord:
     mu_mixed_peak: float = float("nan")
     """Peak mixed (AB13MD) μ upper bound of this K-step's loop (``mixed_weight`` only)."""
     mu_mixed_peak_rad_s: float = float("nan")
+    controller_max_re: float = float("nan")
+    """Largest real part of the K-step controller's poles (rad/s; >= 0: unstable)."""
 
 
 @dataclass
@@ -298,7 +319,7 @@ def plant_corner_range(P: ct.StateSpace) -> tuple[float, float]:
     return float(lam.min()) / 2.0, float(lam.max()) * 5.0
 
 
-def _minimax_fits(P, K, N, mu, blocks, nmeas, ncon, sections, theta, corners):
+def _minimax_fits(P, K, N, mu, blocks, nmeas, ncon, sections, theta, corners, minimal=False):
     """Minimax D fits for the loop ``N = F_l(P, K)``, checked on the state-space scaled loop;
     corner frequencies within ``corners`` (:func:`plant_corner_range`)."""
     omega = mu.omega
@@ -324,7 +345,7 @@ def _minimax_fits(P, K, N, mu, blocks, nmeas, ncon, sections, theta, corners):
             om, H, blocks, logd, up, n_real=n_real, n_quad=n_quad, start=start,
             corner_range=corners, sections=per_scale,
         )
-        Pd = scale_plant(P, blocks, fits, nmeas, ncon, balance=True)
+        Pd = scale_plant(P, blocks, fits, nmeas, ncon, balance=True, minimal=minimal)
         cl = lower_lft(Pd, K, nmeas, ncon)
         if np.linalg.eigvals(np.asarray(cl.A)).real.max() >= 0:
             true, fpk = np.inf, np.nan
@@ -364,6 +385,8 @@ def dk_iteration(
     mixed_weight: bool = False,
     mixed_weight_order: int = 2,
     mixed_weight_power: float = 1.0,
+    minimal_realization: bool = False,
+    stable_controller: bool = False,
 ) -> DKResult:
     """μ-synthesis by D-K iteration (complex D scales).
 
@@ -421,6 +444,18 @@ def dk_iteration(
         current K ≈ the mixed bound, instead of the complex one. A heuristic
         stand-in for G scales (DG-K): nothing rests on it, the returned
         controller is the one with the lowest *measured* mixed peak.
+    minimal_realization : bool
+        Give the K-step, the K-step's verification and the minimax fits' check the
+        scaled plant in balanced coordinates, minimal
+        (``scale_plant(minimal=True)``, :mod:`~pals_mj.controllers.synthesis.hinf_robust`):
+        on the `balanced` weight set SB10FD fails at every γ on the series
+        realization and succeeds on this one (docs/mu_synthesis.md, issue 22).
+    stable_controller : bool
+        Only an open-loop stable controller (every pole of ``K`` in Re < 0) can be
+        the returned iterate: a K-step whose controller is unstable is recorded
+        and its D scales used, but it is not kept. The shipped PALS-μ asks for it
+        (a loop that opens, at a fault or in saturation, must not run away;
+        docs/mu_synthesis.md, "Issue 20: D-K on the band set").
 
     Returns
     -------
@@ -450,7 +485,8 @@ def dk_iteration(
         ti = time.perf_counter()
         Pd = (
             scale_plant(
-                P, blocks, fits, nmeas, ncon, balance=d_fit == "minimax", row_weight=row_weight
+                P, blocks, fits, nmeas, ncon, balance=d_fit == "minimax", row_weight=row_weight,
+                minimal=minimal_realization,
             )
             if it
             else P
@@ -496,18 +532,23 @@ def dk_iteration(
                 fit_bound=fit_bound,
                 mu_mixed_peak=float("nan") if mixed is None else mixed.peak,
                 mu_mixed_peak_rad_s=float("nan") if mixed is None else mixed.peak_omega,
+                controller_max_re=_max_re(K),
             )
         )
         # The quantity judged: the mixed bound with mixed_weight, else the complex one.
         score = mixed.peak if mixed is not None else (mu.peak if stable else np.inf)
         if mixed_weight and not stable:
             score = np.inf
-        improved = stable and (best is None or score < best[4] * (1.0 - mu_rtol))
-        if stable and (best is None or score < best[4]):
+        eligible = stable and (not stable_controller or records[-1].controller_max_re < 0.0)
+        improved = eligible and (best is None or score < best[4] * (1.0 - mu_rtol))
+        if eligible and (best is None or score < best[4]):
             best = (K, mu, it, list(fits), score, mixed, row_weight)
         stale = 0 if improved else stale + 1
         if it > 0 and stale > patience:
-            stop_reason = "no improvement"
+            rejected = [r.iteration for r in records if r.stable and r.controller_max_re >= 0.0]
+            stop_reason = "no improvement" + (
+                f" among stable controllers (K-steps {rejected}: controller unstable, not kept)"
+                if stable_controller and rejected else "")
             break
         if it + 1 < max_iter:
             if d_fit == "minimax":
@@ -516,7 +557,8 @@ def dk_iteration(
                     N = lower_lft(P, K, nmeas, ncon)
                     H = frequency_response(N, omega)
                 fits, fit_bound, theta = _minimax_fits(
-                    P, K, N, mu, blocks, nmeas, ncon, d_sections, theta, corners
+                    P, K, N, mu, blocks, nmeas, ncon, d_sections, theta, corners,
+                    minimal=minimal_realization,
                 )
             else:
                 fits, _err = _choose_fits(omega, H, mu, max_d_order, fit_rtol)
@@ -600,10 +642,24 @@ class MuSynthesisReport:
     (minimax fits only, else None; None for the first step)."""
     stop_reason: str = ""
     """Why D-K stopped (see :attr:`DKResult.stop_reason`)."""
+    controller_max_re: tuple[float | None, ...] = ()
+    """Largest real part of each K-step controller's poles (rad/s; with
+    ``stable_controller`` a step at >= 0 is not kept)."""
 
     def as_dict(self) -> dict[str, object]:
         """Plain dict (JSON-ready)."""
         return asdict(self)
+
+
+def _max_re(K: ct.StateSpace) -> float:
+    """Largest real part of the controller's poles (-inf for a static gain)."""
+    a = np.asarray(K.A)
+    return float(np.linalg.eigvals(a).real.max()) if a.size else -np.inf
+
+
+def _open_loop_stable(K: ct.StateSpace) -> bool:
+    """Every pole of the controller strictly in the left half-plane."""
+    return _max_re(K) < 0.0
 
 
 def _finite_or_none(x: float) -> float | None:
@@ -626,6 +682,8 @@ def synthesize_mu(
     d_sections: tuple[int, int] | Sequence[tuple[int, int]] = (1, 1),
     patience: int = 0,
     mixed_weight: bool = False,
+    minimal_realization: bool = False,
+    stable_controller: bool = False,
 ) -> tuple[ct.StateSpace, MuSynthesisReport]:
     """PALS-μ: D-K iteration on the paper's uncertain plant, then reduction.
 
@@ -647,9 +705,11 @@ def synthesize_mu(
         Also compute the mixed real/complex μ (AB13MD) of the final loop.
     hinf_step : callable, optional
         H∞ step, default :func:`pals_mj.controllers.synthesis.hinf.hinf_synthesis`.
-    d_fit, d_sections, patience, mixed_weight :
+    d_fit, d_sections, patience, mixed_weight, minimal_realization, stable_controller :
         See :func:`dk_iteration` (``d_fit="minimax"``: the D fits minimize the
-        peak of the fitted scaled bound, with second-order sections).
+        peak of the fitted scaled bound, with second-order sections). With
+        ``stable_controller`` a reduction that makes the controller unstable is
+        not taken (the full-order controller is returned, ``info["method"]`` says so).
 
     Returns
     -------
@@ -681,12 +741,18 @@ def synthesize_mu(
             d_sections=d_sections,
             patience=patience,
             mixed_weight=mixed_weight,
+            minimal_realization=minimal_realization,
+            stable_controller=stable_controller,
         )
         t1 = time.perf_counter()
         if reduce:
             Kr, _mu_r, info = reduce_controller(
                 P, res.K, blocks, st.nmeas, st.ncon, res.mu, tol=reduce_tol
             )
+            if stable_controller and not _open_loop_stable(Kr):
+                Kr = res.K
+                info = {**info, "order": int(res.K.nstates),
+                        "method": f"{info.get('method', 'reduction')} made K unstable: not taken"}
         else:
             Kr = res.K
             info = {"order_full": int(res.K.nstates), "order": int(res.K.nstates), "method": "none"}
@@ -731,5 +797,6 @@ def synthesize_mu(
         mu_mixed_peak=tuple(_finite_or_none(r.mu_mixed_peak) for r in its),
         fit_bound=tuple(_finite_or_none(r.fit_bound) for r in its),
         stop_reason=res.stop_reason,
+        controller_max_re=tuple(_finite_or_none(r.controller_max_re) for r in its),
     )
     return Kr, rep

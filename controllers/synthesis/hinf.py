@@ -179,7 +179,34 @@ class _FreqResp:
         return self.cq @ self._solve(m, self.bq, check_finite=False) + self.d
 
     def sigma_max(self, omega: np.ndarray) -> np.ndarray:
-        return np.array([np.linalg.norm(self(w), 2) for w in np.asarray(omega, dtype=float)])
+        """``sigma_max(G(j w))`` for each ``w``: bit for bit ``norm(self(w), 2)``.
+
+        The same LAPACK calls as :meth:`__call__` (``?trtrs`` on the same operand,
+        in the layout ``scipy.linalg.solve_triangular`` would pass) without its
+        per-call Python overhead, then one batched SVD (numpy runs ``?gesdd`` on
+        each matrix with the same workspace as one by one). A test compares the two.
+        """
+        omega = np.asarray(omega, dtype=float)
+        if self.n == 0 or self.bq.size == 0 or omega.size == 0:
+            return np.array([np.linalg.norm(self(w), 2) for w in omega])
+        from scipy.linalg import get_lapack_funcs
+
+        m = -self.t
+        (trtrs,) = get_lapack_funcs(("trtrs",), (m, self.bq))
+        diag = np.diag_indices(self.n)
+        base = m[diag].copy()
+        # solve_triangular hands a C-ordered operand over transposed (lower, trans='T')
+        fortran = bool(m.flags.f_contiguous)
+        a1, lower, trans = (m, False, 0) if fortran else (m.T, True, 1)
+        g = np.empty((omega.size,) + self.d.shape, dtype=complex)
+        for i, w in enumerate(omega):
+            m[diag] = base + 1j * w
+            x, info = trtrs(a1, self.bq, overwrite_b=False, lower=lower, trans=trans,
+                            unitdiag=False)
+            if info != 0:
+                raise np.linalg.LinAlgError(f"singular matrix at w = {w!r} (trtrs info {info})")
+            g[i] = self.cq @ x + self.d
+        return np.max(np.linalg.svd(g, compute_uv=False), axis=-1)
 
 
 def default_sweep(sys: ct.StateSpace, n: int = 500) -> np.ndarray:

@@ -224,6 +224,7 @@ def synthesize_mu_controller(
         k, rep = synthesize_mu(
             lep, weights=wts, hinf_step=step, max_iter=6, d_fit="minimax", d_sections=(1, 1),
             patience=1, mixed_weight=True, mixed_certificate=True, reduce_tol=0.005,
+            stable_controller=True,
         )
     else:
         k, rep = synthesize_mu(lep, weights=wts, hinf_step=step)

@@ -536,6 +536,8 @@ def comfort_family(
     boost: float = 1.0,
     boost_hz: float = 4.0,
     boost_pr: float = 1.0,
+    boost2: float = 1.0,
+    boost2_hz: float = 4.0,
     scale: float = 1.0,
     name: str = "candidate",
 ) -> Weights:
@@ -564,31 +566,40 @@ def comfort_family(
         Centre (Hz) of that emphasis.
     boost_pr : float
         The same emphasis's peak factor on the pitch and roll weights (1 = none).
+    boost2 : float
+        Peak factor (>= 1) of a second emphasis (zeta 0.3) at ``boost2_hz`` on the heave
+        weight alone (1 = none). At 4 Hz its half-power band, 2.8-5.2 Hz, covers what the
+        paper's 3.5-4.5 Hz figure reads (a Welch PSD with 4 s segments reads 3-5 Hz,
+        docs/h2_bound.md), while ``boost`` at 2.5 Hz keeps the bump (docs/weights.md).
+    boost2_hz : float
+        Centre (Hz) of the second emphasis.
     scale : float
         Multiplies every cost weight (the normalization to gamma = 1).
     """
     for k, v in (("c_cm", c_cm), ("c_td", c_td), ("c_hop", c_hop), ("c_tdf", c_tdf),
                  ("hp_cm_hz", hp_cm_hz), ("c_cmp", c_cmp), ("c_cmr", c_cmr),
                  ("boost", boost), ("boost_hz", boost_hz), ("boost_pr", boost_pr),
-                 ("scale", scale)):
+                 ("boost2", boost2), ("boost2_hz", boost2_hz), ("scale", scale)):
         _num(v, k)
-    for k, v in (("boost", boost), ("boost_pr", boost_pr)):
+    for k, v in (("boost", boost), ("boost_pr", boost_pr), ("boost2", boost2)):
         if v < 1.0:
             raise WeightsError(f"{k} = {v!r} must be >= 1 (1 = no emphasis)")
     base = search_family(c_cmv=1.0, c_td=c_td, c_hop=c_hop, c_tdf=c_tdf, hp_cm_hz=hp_cm_hz,
                          c_ls=c_ls, scale=scale, name=name)
     hp_c = (hp_cm_hz, hp_cm_hz)
 
-    def comfort(ratio: float, peak: float) -> WeightTF:
+    def comfort(ratio: float, emphases: tuple[tuple[float, float], ...]) -> WeightTF:
         zeros, poles = _WK_ZEROS, _WK_POLES
-        if peak != 1.0:
-            zeros = zeros + ((boost_hz, 0.3 * peak),)
-            poles = poles + ((boost_hz, 0.3),)
+        for hz, peak in emphases:
+            if peak != 1.0:
+                zeros = zeros + ((hz, 0.3 * peak),)
+                poles = poles + ((hz, 0.3),)
         return WeightTF(ratio * c_cm * scale * _WK_GAIN, zeros=zeros, poles=poles,
                         highpass_hz=hp_c)
 
-    return base.replace(cmv=comfort(1.0, boost), cmp=comfort(c_cmp, boost_pr),
-                        cmr=comfort(c_cmr, boost_pr))
+    return base.replace(cmv=comfort(1.0, ((boost_hz, boost), (boost2_hz, boost2))),
+                        cmp=comfort(c_cmp, ((boost_hz, boost_pr),)),
+                        cmr=comfort(c_cmr, ((boost_hz, boost_pr),)))
 
 
 WEIGHT_FAMILIES = {"search": search_family, "comfort": comfort_family}
@@ -618,8 +629,11 @@ FIRST_GAMMA_SEARCH = 13.41
 
 
 COMFORT_POINTS: dict[str, dict[str, float]] = {
-    "balanced": {"c_cm": 80.0, "c_td": 1000.0, "c_hop": 2.0, "c_tdf": 1.15, "hp_cm_hz": 1.0,
-                 "c_ls": 400.0, "boost": 3.0, "boost_hz": 2.5},
+    "balanced": {"c_cm": 60.0, "c_td": 1300.0, "c_hop": 2.0, "c_tdf": 1.15, "hp_cm_hz": 1.0,
+                 "c_ls": 1000.0, "boost": 3.0, "boost_hz": 2.5, "boost2": 2.5, "boost2_hz": 4.0,
+                 "c_cmp": 0.625, "c_cmr": 0.225},
+    "balanced-v1": {"c_cm": 80.0, "c_td": 1000.0, "c_hop": 2.0, "c_tdf": 1.15, "hp_cm_hz": 1.0,
+                    "c_ls": 400.0, "boost": 3.0, "boost_hz": 2.5},
     "comfort": {"c_cm": 110.0, "c_td": 1000.0, "c_hop": 2.0, "c_tdf": 1.15, "hp_cm_hz": 1.0,
                 "c_ls": 400.0},
     "road-holding": {"c_cm": 90.0, "c_td": 1000.0, "c_hop": 3.0, "c_tdf": 1.15,
@@ -627,8 +641,9 @@ COMFORT_POINTS: dict[str, dict[str, float]] = {
 }
 """The named sets on the measured comfort/road-holding front (tools/comfort_search.py,
 docs/bench_comfort_weights.md; the rule that picked each: docs/weights.md). ``balanced``
-is the ``default``."""
-COMFORT_GAMMAS: dict[str, float] = {"balanced": 52.3, "comfort": 63.9, "road-holding": 57.2}
+is the ``default`` (since the 3.5-4.5 Hz search; ``balanced-v1`` is the earlier one)."""
+COMFORT_GAMMAS: dict[str, float] = {"balanced": 53.1, "balanced-v1": 52.3, "comfort": 63.9,
+                                     "road-holding": 57.2}
 """gamma of each point before normalization (rounded); each set divides every cost weight
 by it, so its gamma is ~1."""
 
@@ -655,6 +670,7 @@ def _first_search_set() -> Weights:
 _SETS = {"paper": Weights, "default": _default_set, "first-search": _first_search_set,
          "second-search": _second_search_set,
          "balanced": lambda: _comfort_set("balanced"),
+         "balanced-v1": lambda: _comfort_set("balanced-v1"),
          "comfort": lambda: _comfort_set("comfort"),
          "road-holding": lambda: _comfort_set("road-holding")}
 WEIGHT_SET_NAMES: tuple[str, ...] = tuple(_SETS)
