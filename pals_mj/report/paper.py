@@ -50,12 +50,13 @@ class PaperNumber:
 
 
 #: Measured reasons (the report's note where ours is outside the band).
-_WHY_PSD = ("our controllers are designed for ISO 2631 a_w, not for this point (the "
-            "balanced weight set: a_w 34 % below passive, the W_k 4-8 and 8-12 Hz bands below "
-            "passive, the section 'Comfort as the riders feel it'); on the measured front no "
-            "design within the tire-load and torque bars reaches 10 dB here, and the passive "
-            "car has little at 4.5 Hz, where front and rear road inputs cancel in heave "
-            "(docs/weights.md, 'The comfort search')")
+_WHY_PSD = ("our controllers are designed for ISO 2631 a_w first (the balanced weight set: "
+            "a_w 39 % below passive, the W_k 4-8 and 8-12 Hz bands below passive, the section "
+            "'Comfort as the riders feel it'), with a 4 Hz emphasis that holds this figure "
+            "above 10 dB at every payload inside the tire-load, torque and bump bars "
+            "(docs/weights.md, 'The 4 Hz emphasis'); more here costs tire load or a stable "
+            "controller, and the passive car has little at 4.5 Hz, where front and rear road "
+            "inputs cancel in heave")
 WHY_HINF_OFF = ("the paper's H-inf loses its gain off M_nom, ours keeps it: measured over "
                  "2403-2997 kg (tests/test_ride_performance.py, docs/weights.md)")
 _WHY_POWER_BUMP = ("same order; our motor (R, L, bus, gearbox) is chosen, the paper gives no "
