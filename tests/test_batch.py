@@ -319,11 +319,11 @@ def test_report_has_a_row_for_every_number_of_the_papers_table(tmp_path):
     assert len(table) == 35
     hinf_nom = next(ln for ln in table if "PSD reduction" in ln and "| hinf | M_nom |" in ln)
     assert "| 14.1 dB | 10.0 dB | -4.1 | outside band |" in hinf_nom
-    assert "comfort search" in hinf_nom  # an outside-band number carries its reason
-    # since issue 20 mu misses the paper's 4 Hz point in the real batch too, for the same
-    # measured reason
+    assert "4 Hz emphasis" in hinf_nom  # an outside-band number carries its reason
+    # (a synthetic table: in the real batch both are at 10.3-11.7 dB since the 4 Hz
+    # emphasis) an outside-band mu carries the same measured reason
     mu_nom = next(ln for ln in table if "PSD reduction" in ln and "| mu | M_nom |" in ln)
-    assert "| 7.0 dB | -5.4 | outside band |" in mu_nom and "comfort search" in mu_nom
+    assert "| 7.0 dB | -5.4 | outside band |" in mu_nom and "4 Hz emphasis" in mu_nom
     assert sum("not yet" in ln for ln in table) == 33
     assert (out / "rms_over_payload.png").is_file() and (out / "COMPLETE").is_file()
 
