@@ -144,3 +144,35 @@ def _sp_example_2_11_loop():
     p = _sp_example_2_11()
     k, _cl, _gam, _rep = hinf_synthesis(p, 1, 1)
     return p, k, 1, 1
+
+
+def test_the_peak_precheck_changes_no_decision(monkeypatch):
+    """A trial rejected by sigma_max at an earlier peak frequency (> gamma (1 + 1e-4)) is one
+    AB13DD would reject too: on the shipped plant, whose bisection has 7 back-offs, the
+    controller with the pre-check equals the one of AB13DD on every trial, bit for bit,
+    with one AB13DD call instead of eight."""
+    import pals_mj.controllers.synthesis.hinf as hinf
+    from pals_mj.controllers.synthesis.weights import resolve_weights
+
+    p, st = generalized_plant(linear_equivalent(), weights=resolve_weights("default"))
+    calls = {"n": 0}
+    real, exceeds = hinf.hinf_norm_peak, hinf._exceeds_at
+
+    def counted(sys):
+        calls["n"] += 1
+        return real(sys)
+
+    monkeypatch.setattr(hinf, "hinf_norm_peak", counted)
+    k_fast, _, g_fast, rep_fast = hinf.hinf_synthesis(p, st.nmeas, st.ncon)
+    fast_calls = calls["n"]
+    monkeypatch.setattr(hinf, "_exceeds_at", lambda *a: False)
+    calls["n"] = 0
+    k_ref, _, g_ref, rep_ref = hinf.hinf_synthesis(p, st.nmeas, st.ncon)
+    assert rep_ref.n_backoffs >= 1 and fast_calls < calls["n"]
+    assert g_fast == g_ref and rep_fast.n_solves == rep_ref.n_solves
+    for m in ("A", "B", "C", "D"):
+        np.testing.assert_array_equal(getattr(k_fast, m), getattr(k_ref, m))
+    # and the check itself: sigma_max of a known resonance, above and below the level
+    sys = ct.ss(ct.tf([1.0], [1.0, 0.2, 1.0]))  # peak 1/(2 zeta sqrt(1-zeta^2)) at ~1 rad/s
+    assert exceeds(sys, [1.0], 4.9) and not exceeds(sys, [1.0], 5.1)
+    assert not exceeds(sys, [float("nan"), -1.0], 0.0)

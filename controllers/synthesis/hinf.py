@@ -247,8 +247,31 @@ _AB13DD_SLACK = 1.0 + 2e-6
 
 def hinf_norm(sys: ct.StateSpace) -> float:
     """H-infinity norm of a stable system by SLICOT AB13DD (``control.linfnorm``, rtol 1e-6)."""
-    gpeak, _fpeak = ct.linfnorm(sys, 1e-6)
-    return float(gpeak)
+    return hinf_norm_peak(sys)[0]
+
+
+def hinf_norm_peak(sys: ct.StateSpace) -> tuple[float, float]:
+    """:func:`hinf_norm` and the frequency (rad/s) where AB13DD found the peak."""
+    gpeak, fpeak = ct.linfnorm(sys, 1e-6)
+    return float(gpeak), float(fpeak)
+
+
+_PRECHECK_MARGIN = 1.0 + 1e-4
+"""A trial loop whose sigma_max at an earlier peak frequency exceeds gamma by this factor
+(50x AB13DD's slack) is rejected without AB13DD: the same decision, ~1 ms instead of ~0.1 s."""
+
+
+def _exceeds_at(sys: ct.StateSpace, omega: list[float], level: float) -> bool:
+    """Whether ``sigma_max(sys(j w)) > level`` at one of ``omega`` (finite, >= 0)."""
+    a, b, c, d = (np.asarray(m, dtype=float) for m in (sys.A, sys.B, sys.C, sys.D))
+    eye = np.eye(a.shape[0])
+    for w in omega:
+        if not (np.isfinite(w) and w >= 0.0):
+            continue
+        g = c @ np.linalg.solve(1j * w * eye - a, b) + d
+        if np.linalg.norm(g, 2) > level:
+            return True
+    return False
 
 
 def _check_plant(p: ct.StateSpace, nmeas: int, ncon: int) -> None:
@@ -354,6 +377,7 @@ def hinf_synthesis(
     ds[nz:] *= s_y[:, None]
     t0 = time.perf_counter()
     stats = {"solves": 0, "backoffs": 0}
+    peaks: list[float] = []  # AB13DD's peak frequencies so far (rad/s)
 
     def trial(gam: float):
         stats["solves"] += 1
@@ -370,7 +394,13 @@ def hinf_synthesis(
         if poles.size and poles.real.max() >= 0:
             stats["backoffs"] += 1
             return None
-        nrm = hinf_norm(cl)
+        if _exceeds_at(cl, peaks[-3:], gam * _PRECHECK_MARGIN):
+            # sigma_max at an earlier loop's peak frequency is a lower bound on the norm:
+            # above gamma by more than AB13DD's tolerance, AB13DD would reject it too
+            stats["backoffs"] += 1
+            return None
+        nrm, fpeak = hinf_norm_peak(cl)
+        peaks.append(fpeak)
         if not nrm <= gam:
             stats["backoffs"] += 1
             return None
