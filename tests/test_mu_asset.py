@@ -40,6 +40,17 @@ def test_pals_synth_regenerates_the_shipped_mu(tmp_path):
              if b is not None]
     assert all(g <= b * (1 + 2e-2) for g, b in steps), steps
     assert mu["stop_reason"], "D-K must record why it stopped"
+    # Only a stable controller is kept (stable_controller, docs/mu_synthesis.md): the kept
+    # iterate's poles are in the left half-plane, and every K-step with a lower mixed bound
+    # was refused for its unstable controller (on the default set K-steps 1 and 2: +4.2 and
+    # +9.7 rad/s), which the stop reason names.
+    max_re, mixed = mu["controller_max_re"], mu["mu_mixed_peak"]
+    best = mu["best_iteration"]
+    assert len(max_re) == len(mu["gamma"]) and max_re[best] < 0
+    refused = [i for i, m in enumerate(mixed) if m is not None and m < mixed[best]]
+    assert all(max_re[i] >= 0 for i in refused), (refused, max_re)
+    if refused:
+        assert "controller unstable, not kept" in mu["stop_reason"]
     assert mu["mu_reduced"] <= mu["mu_full"] * 1.02
     # The certified closed-loop reduction removes close to half the states: 42-state
     # paper plant -> <= 30; the first default (83 states) 79 -> 38; the default with

@@ -576,7 +576,11 @@ def dk_iteration(
                     omega, target, sig, mixed_weight_order, corner_range=corners
                 )
     if best is None:
-        raise RuntimeError("D-K iteration: no K-step gave a stable closed loop")
+        raise RuntimeError(
+            "D-K iteration: no K-step gave a stable closed loop"
+            + (" with an open-loop stable controller (stable_controller=True; per step "
+               f"controller max Re {[r.controller_max_re for r in records]})"
+               if stable_controller else ""))
     K, mu, ib, bfits, _score, bmixed, brw = best
     return DKResult(
         K=K,
