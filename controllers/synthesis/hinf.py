@@ -263,15 +263,26 @@ _PRECHECK_MARGIN = 1.0 + 1e-4
 
 def _exceeds_at(sys: ct.StateSpace, omega: list[float], level: float) -> bool:
     """Whether ``sigma_max(sys(j w)) > level`` at one of ``omega`` (finite, >= 0)."""
+    w = np.array([x for x in omega if np.isfinite(x) and x >= 0.0])
+    return bool(w.size) and bool(np.any(sigma_max_lu(sys, w) > level))
+
+
+def sigma_max_lu(sys: ct.StateSpace, omega: np.ndarray) -> np.ndarray:
+    """Largest singular value of ``C (jωI − A)⁻¹ B + D`` on a grid, one LU solve a frequency.
+
+    Slower than the Schur-based :func:`sigma_max_sweep`
+    (O(n³) a frequency) but backward stable for each ω separately: on the D-scaled
+    plants of the `balanced` set, where a Schur form of ``A`` loses the slow
+    dynamics (σ̄ 4e6 instead of 0.45 at 1e-4 rad/s), it agrees with the exact
+    frequency-wise scaling to 1e-8.
+    """
     a, b, c, d = (np.asarray(m, dtype=float) for m in (sys.A, sys.B, sys.C, sys.D))
-    eye = np.eye(a.shape[0])
-    for w in omega:
-        if not (np.isfinite(w) and w >= 0.0):
-            continue
-        g = c @ np.linalg.solve(1j * w * eye - a, b) + d
-        if np.linalg.norm(g, 2) > level:
-            return True
-    return False
+    n = a.shape[0]
+    out = np.empty(np.size(omega))
+    for i, w in enumerate(np.asarray(omega, dtype=float)):
+        g = d + (c @ np.linalg.solve(1j * w * np.eye(n) - a, b) if n else 0.0)
+        out[i] = np.linalg.norm(g, 2)
+    return out
 
 
 def _check_plant(p: ct.StateSpace, nmeas: int, ncon: int) -> None:

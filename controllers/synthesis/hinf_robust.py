@@ -42,9 +42,9 @@ import numpy as np
 
 from pals_mj.controllers.synthesis.hinf import (
     HinfError,
-    HinfInfeasibleError,
     HinfReport,
     hinf_synthesis,
+    sigma_max_lu,
 )
 
 __all__ = [
@@ -81,24 +81,6 @@ class BalancedPlant:
     n_unstable: int
     hsv: np.ndarray
     error_bound: float
-
-
-def sigma_max_lu(sys: ct.StateSpace, omega: np.ndarray) -> np.ndarray:
-    """Largest singular value of ``C (jωI − A)⁻¹ B + D`` on a grid, one LU solve a frequency.
-
-    Slower than the Schur-based :func:`~pals_mj.controllers.synthesis.hinf.sigma_max_sweep`
-    (O(n³) a frequency) but backward stable for each ω separately: on the D-scaled
-    plants of the `balanced` set, where a Schur form of ``A`` loses the slow
-    dynamics (σ̄ 4e6 instead of 0.45 at 1e-4 rad/s), it agrees with the exact
-    frequency-wise scaling to 1e-8.
-    """
-    a, b, c, d = (np.asarray(m, dtype=float) for m in (sys.A, sys.B, sys.C, sys.D))
-    n = a.shape[0]
-    out = np.empty(np.size(omega))
-    for i, w in enumerate(np.asarray(omega, dtype=float)):
-        g = d + (c @ np.linalg.solve(1j * w * np.eye(n) - a, b) if n else 0.0)
-        out[i] = np.linalg.norm(g, 2)
-    return out
 
 
 def _io_scales(d: np.ndarray, nz: int, nw: int) -> tuple[np.ndarray, np.ndarray]:
@@ -208,17 +190,10 @@ def balanced_hinf_step(
     ``pipeline.retrying_hinf_step``); an infeasible bracket is not retried.
     """
 
+    from pals_mj.controllers.synthesis.pipeline import retrying_hinf_step
+
     def solve(p: ct.StateSpace) -> tuple[ct.StateSpace, float]:
-        err: Exception | None = None
-        for rtol in (1e-3, 2e-3, 4e-3, 8e-3, 1.6e-2):
-            try:
-                k, _cl, gamma, _rep = hinf_synthesis(p, nmeas, ncon, rtol=rtol)
-                return k, gamma
-            except HinfInfeasibleError:
-                raise
-            except HinfError as e:
-                err = e
-        raise err  # type: ignore[misc]
+        return retrying_hinf_step(p, nmeas, ncon)
 
     if fallback:
         try:
